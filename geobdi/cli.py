@@ -1,0 +1,70 @@
+"""The `geobdi` command: argparse subcommands, one module each under geobdi.commands."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+from geobdi.errors import GeobdiError
+
+# name -> (module, one-line help). Each module has add_arguments(parser) and run(args) -> int,
+# and imports nothing heavy (OMPL, pinocchio, FCL) at module level, so `geobdi --help` stays fast.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "router": ("geobdi.commands.router", "run a Zenoh router for the cell"),
+    "record": ("geobdi.commands.record", "record all cell traffic to an MCAP file"),
+    "replay": ("geobdi.commands.replay", "republish a recording onto the bus"),
+    "log": ("geobdi.commands.log", "inspect, print and recover MCAP recordings"),
+    "status": ("geobdi.commands.status", "list the processes alive in the cell"),
+    "demo": ("geobdi.commands.demo", "the main job on the default cell"),
+    "agents": ("geobdi.commands.agents", "run or check AgentSpeak programs in one process"),
+    "geometry": ("geobdi.commands.geometry", "run the geometry server (INT queries)"),
+    "query": ("geobdi.commands.query", "ask the geometry server a geometric predicate"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full parser with every subcommand whose module is present."""
+    parser = argparse.ArgumentParser(prog="geobdi", description=__doc__)
+    parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module_name, help_text) in COMMANDS.items():
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            if exc.name != module_name:
+                raise
+            continue
+        p = sub.add_parser(name, help=help_text, description=(module.__doc__ or help_text).strip())
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def configure_logging(verbosity: int) -> None:
+    """Log lines on stderr; the level follows -v."""
+    level = logging.WARNING if verbosity == 0 else logging.INFO if verbosity == 1 else logging.DEBUG
+    logging.basicConfig(level=level, stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse the arguments, run one subcommand, return its exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_run", None):
+        parser.print_help()
+        return 2
+    configure_logging(args.verbose)
+    try:
+        return int(args._run(args) or 0)
+    except GeobdiError as exc:
+        print(f"geobdi {args.command}: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The command modules of `geobdi`, one per subcommand."""

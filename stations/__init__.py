@@ -1,0 +1,1 @@
+"""Station agents: the AgentSpeak interpreter, the station runtime, device models and PLCs."""
