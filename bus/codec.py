@@ -1,0 +1,247 @@
+"""msgpack codec: typed, versioned message classes and the Zenoh encoding that names them.
+
+A payload is a msgpack map of the message's fields plus two reserved entries, `_ns` (the sender's
+clock in integer nanoseconds) and `_seq` (the sender's sequence number on that key). The Zenoh
+encoding is `application/msgpack;<Type>/<version>`, so a receiver knows the type before decoding.
+Payloads of unregistered types still decode, as plain maps, so the recorder and `log cat` handle
+any message.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import msgpack
+
+from bus.errors import DecodeError
+
+MEDIA_TYPE = "application/msgpack"
+STAMP_FIELD = "_ns"
+SEQ_FIELD = "_seq"
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True, slots=True)
+class MessageType:
+    """A registered message class with its wire name and version."""
+
+    name: str
+    version: int
+    cls: type
+
+    @property
+    def encoding(self) -> str:
+        """The Zenoh encoding string, e.g. `application/msgpack;AgentMessage/1`."""
+        return f"{MEDIA_TYPE};{self.name}/{self.version}"
+
+    @property
+    def schema_name(self) -> str:
+        """The name used for the MCAP schema, e.g. `AgentMessage/1`."""
+        return f"{self.name}/{self.version}"
+
+
+@dataclass(frozen=True, slots=True)
+class Envelope:
+    """One decoded payload: the message (a class instance, or a dict for unknown types) and its header."""
+
+    key: str
+    type_name: str
+    version: int
+    stamp_ns: int
+    seq: int
+    message: Any
+
+    def data(self) -> dict[str, Any]:
+        """The message fields as a plain map, whatever its type."""
+        if isinstance(self.message, dict):
+            return self.message
+        return {f.name: getattr(self.message, f.name) for f in dataclasses.fields(self.message)}
+
+
+_BY_NAME: dict[tuple[str, int], MessageType] = {}
+_BY_CLASS: dict[type, MessageType] = {}
+
+
+def message(name: str, version: int = 1) -> Callable[[type[T]], type[T]]:
+    """Class decorator: register a frozen dataclass as message type `name`/`version`."""
+
+    def register(cls: type[T]) -> type[T]:
+        if not dataclasses.is_dataclass(cls):
+            raise TypeError(f"{cls.__name__} must be a dataclass to be a message")
+        for f in dataclasses.fields(cls):
+            if f.name.startswith("_"):
+                raise TypeError(f"{cls.__name__}.{f.name}: field names starting with _ are reserved")
+        mt = MessageType(name, version, cls)
+        if (name, version) in _BY_NAME and _BY_NAME[(name, version)].cls is not cls:
+            raise TypeError(f"message type {name}/{version} is registered twice")
+        _BY_NAME[(name, version)] = mt
+        _BY_CLASS[cls] = mt
+        return cls
+
+    return register
+
+
+def message_type(cls_or_obj: Any) -> MessageType:
+    """The registration of a message class or instance."""
+    cls = cls_or_obj if isinstance(cls_or_obj, type) else type(cls_or_obj)
+    try:
+        return _BY_CLASS[cls]
+    except KeyError:
+        raise TypeError(f"{cls.__name__} is not a registered message type") from None
+
+
+def registered_types() -> list[MessageType]:
+    """Every registered message type, sorted by name and version."""
+    return sorted(_BY_NAME.values(), key=lambda m: (m.name, m.version))
+
+
+def encoding_of(cls_or_obj: Any) -> str:
+    """The Zenoh encoding string of a message class or instance."""
+    return message_type(cls_or_obj).encoding
+
+
+def encode(msg: Any, *, stamp_ns: int, seq: int) -> bytes:
+    """The msgpack payload of `msg` with the sender's header."""
+    message_type(msg)  # fail early on unregistered classes
+    body = {f.name: _plain(getattr(msg, f.name)) for f in dataclasses.fields(msg)}
+    body[STAMP_FIELD] = stamp_ns
+    body[SEQ_FIELD] = seq
+    return msgpack.packb(body, use_bin_type=True)
+
+
+def parse_encoding(encoding: str) -> tuple[str, str, int]:
+    """Split `application/msgpack;Type/1` into (media type, type name, version); missing parts are ''/0."""
+    media, _, schema = encoding.partition(";")
+    name, _, ver = schema.rpartition("/")
+    if not name:
+        name, ver = schema, ""
+    try:
+        version = int(ver) if ver else 0
+    except ValueError:
+        name, version = schema, 0
+    return media, name, version
+
+
+def decode(key: str, payload: bytes, encoding: str) -> Envelope:
+    """Decode and validate a payload received on `key`; raise DecodeError naming the key and type."""
+    media, name, version = parse_encoding(encoding)
+    if media != MEDIA_TYPE:
+        raise DecodeError(key, name or encoding, f"encoding is {encoding!r}, expected {MEDIA_TYPE};<Type>/<version>")
+    try:
+        body = msgpack.unpackb(payload, raw=False, strict_map_key=False)
+    except Exception as exc:
+        raise DecodeError(key, name, f"not msgpack ({exc})") from None
+    if not isinstance(body, dict):
+        raise DecodeError(key, name, f"expected a msgpack map, got {type(body).__name__}")
+    stamp = body.pop(STAMP_FIELD, 0)
+    seq = body.pop(SEQ_FIELD, 0)
+    if not isinstance(stamp, int) or not isinstance(seq, int):
+        raise DecodeError(key, name, "header fields _ns and _seq must be integers")
+    mt = _BY_NAME.get((name, version))
+    if mt is None:
+        return Envelope(key, name, version, stamp, seq, body)
+    return Envelope(key, name, version, stamp, seq, _build(mt, key, body))
+
+
+def to_message(mt: MessageType, data: dict[str, Any], key: str = "") -> Any:
+    """Validate a plain map against a message type and build the instance."""
+    return _build(mt, key, dict(data))
+
+
+def json_schema(mt: MessageType) -> dict[str, Any]:
+    """A JSON Schema (draft 2020-12) describing the decoded payload of a message type."""
+    hints = typing.get_type_hints(mt.cls)
+    props: dict[str, Any] = {}
+    required: list[str] = []
+    for f in dataclasses.fields(mt.cls):
+        props[f.name] = _schema_of(hints[f.name])
+        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            required.append(f.name)
+    props[STAMP_FIELD] = {"type": "integer", "description": "sender clock, ns"}
+    props[SEQ_FIELD] = {"type": "integer", "description": "sender sequence number on this key"}
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": mt.schema_name,
+            "type": "object", "properties": props, "required": required}
+
+
+# --- internals -------------------------------------------------------------------------------
+
+def _plain(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
+_CHECKS: dict[Any, tuple[type, ...]] = {str: (str,), int: (int,), float: (int, float), bool: (bool,),
+                                        bytes: (bytes,)}
+
+
+def _build(mt: MessageType, key: str, body: dict[str, Any]) -> Any:
+    hints = typing.get_type_hints(mt.cls)
+    kwargs: dict[str, Any] = {}
+    for f in dataclasses.fields(mt.cls):
+        if f.name not in body:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise DecodeError(key, mt.schema_name, f"missing field {f.name!r}")
+            continue
+        value = body.pop(f.name)
+        problem = _type_problem(hints[f.name], value)
+        if problem:
+            raise DecodeError(key, mt.schema_name, f"field {f.name!r}: {problem}")
+        kwargs[f.name] = tuple(value) if _is_tuple(hints[f.name]) and isinstance(value, list) else value
+    # Fields we do not know come from a newer sender of the same version: ignore them, like protobuf.
+    return mt.cls(**kwargs)
+
+
+def _is_tuple(hint: Any) -> bool:
+    return typing.get_origin(hint) is tuple or hint is tuple
+
+
+def _type_problem(hint: Any, value: Any) -> str:
+    origin = typing.get_origin(hint)
+    if hint is Any:
+        return ""
+    if origin in (typing.Union, types.UnionType):
+        options = typing.get_args(hint)
+        if any(not _type_problem(h, value) for h in options):
+            return ""
+        return f"expected {hint}, got {type(value).__name__}"
+    if hint is type(None):
+        return "" if value is None else f"expected nil, got {type(value).__name__}"
+    if hint in _CHECKS:
+        ok = isinstance(value, _CHECKS[hint]) and not (hint is not bool and isinstance(value, bool))
+        return "" if ok else f"expected {hint.__name__}, got {type(value).__name__}"
+    if origin in (list, tuple) or hint in (list, tuple):
+        return "" if isinstance(value, list | tuple) else f"expected an array, got {type(value).__name__}"
+    if origin is dict or hint is dict:
+        return "" if isinstance(value, dict) else f"expected a map, got {type(value).__name__}"
+    return ""
+
+
+def _schema_of(hint: Any) -> dict[str, Any]:
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        return {"anyOf": [_schema_of(h) for h in typing.get_args(hint)]}
+    simple = {str: "string", int: "integer", float: "number", bool: "boolean", type(None): "null"}
+    if hint in simple:
+        return {"type": simple[hint]}
+    if hint is bytes:
+        return {"type": "string", "contentEncoding": "msgpack-bin"}
+    if origin in (list, tuple) or hint in (list, tuple):
+        args = typing.get_args(hint)
+        item = args[0] if args and args[-1] is not Ellipsis or len(args) == 2 else None
+        return {"type": "array", "items": _schema_of(item)} if item is not None else {"type": "array"}
+    if origin is dict or hint is dict:
+        return {"type": "object"}
+    return {}
