@@ -1,13 +1,19 @@
-"""Probe traffic: a publisher of numbered Probe messages at a set rate, for the demo, tests and benchmarks.
+"""Probe traffic for the demo, tests and benchmarks: a publisher of numbered messages and a sink.
 
-    python -m bus.probe --connect tcp/127.0.0.1:7447 --name p1 --count 1000 --rate 1000
+    python -m bus.probe pub  --connect tcp/127.0.0.1:7447 --name p1 --count 1000 --rate 1000
+    python -m bus.probe sink --connect tcp/127.0.0.1:7447 --keys 'cell/sim-01/**' --count 1000 --out recv.tsv
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import threading
 import time
+from pathlib import Path
+
+import msgpack
+import zenoh
 
 from bus import keys
 from bus.config import add_config_arguments, options_from_args
@@ -16,7 +22,8 @@ from bus.presence import PresenceWatch, declare_presence
 from bus.session import Bus, open_session
 
 
-def publish(bus: Bus, key: str, count: int, rate_hz: float, size_bytes: int = 0) -> int:
+def publish(bus: Bus, key: str, count: int, rate_hz: float, size_bytes: int = 0,
+            dump: list[bytes] | None = None) -> int:
     """Publish `count` Probe messages on `key` at `rate_hz` (0: as fast as possible); returns the count."""
     filler = "x" * max(0, size_bytes - 20)
     pub = bus.publisher(key, Probe)
@@ -29,36 +36,86 @@ def publish(bus: Bus, key: str, count: int, rate_hz: float, size_bytes: int = 0)
                 left = due - time.perf_counter_ns()
                 if left <= 0:
                     break
-                time.sleep(left / 1e9 if left > 2_000_000 else 0)
-        pub.put(bus.encode(key, Probe(n, filler)))
+                time.sleep(left / 1e9 - 0.001 if left > 2_000_000 else 0)
+        payload = bus.encode(key, Probe(n, filler))
+        pub.put(payload)
+        if dump is not None:
+            dump.append(payload)
     return count
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Publish probes, optionally after waiting for a recorder to be present."""
-    parser = argparse.ArgumentParser(prog="python -m bus.probe", description=__doc__)
-    add_config_arguments(parser)
-    parser.add_argument("--name", default="probe")
-    parser.add_argument("--count", type=int, default=100)
-    parser.add_argument("--rate", type=float, default=100.0, help="messages per second (0: flat out)")
-    parser.add_argument("--size", type=int, default=100, help="approximate payload bytes")
-    parser.add_argument("--wait-for", action="append", default=[], metavar="ROLE",
-                        help="wait until a process of this role is present before publishing")
-    parser.add_argument("--linger", type=float, default=0.2, help="seconds to stay after the last put")
-    args = parser.parse_args(argv)
+def _pub(args: argparse.Namespace) -> int:
     options = options_from_args(args)
     with open_session(options) as session:
         token = declare_presence(session, options.cell, "probe", args.name)
         if args.wait_for:
             watch = PresenceWatch(session, options.cell).setup()
-            watch.wait_for(args.wait_for, timeout_s=20)
+            watch.wait_for(args.wait_for, timeout_s=30)
             watch.shutdown()
         bus = Bus(session, options.cell)
-        publish(bus, keys.probe(options.cell, args.name), args.count, args.rate, args.size)
+        dump: list[bytes] | None = [] if args.dump else None
+        publish(bus, keys.probe(options.cell, args.name), args.count, args.rate, args.size, dump)
+        if args.dump:
+            with open(args.dump, "wb") as f:
+                for payload in dump or []:
+                    f.write(msgpack.packb(payload, use_bin_type=True))
         time.sleep(args.linger)
         bus.close()
         token.undeclare()
     return 0
+
+
+def _sink(args: argparse.Namespace) -> int:
+    options = options_from_args(args)
+    lines: list[str] = []
+    done = threading.Event()
+    lock = threading.Lock()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        t = time.perf_counter_ns()
+        with lock:
+            lines.append(f"{t}\t{sample.key_expr}\t{sample.payload.to_bytes().hex()}\t{sample.encoding}")
+            if args.count and len(lines) >= args.count:
+                done.set()
+
+    with open_session(options) as session:
+        subs = [session.declare_subscriber(e, on_sample) for e in args.keys]
+        token = declare_presence(session, options.cell, "sink", args.name)
+        done.wait(args.timeout)
+        token.undeclare()
+        for s in subs:
+            s.undeclare()
+    with lock:
+        Path(args.out).write_text("".join(line + "\n" for line in lines))
+    return 0 if (not args.count or len(lines) >= args.count) else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`pub` or `sink`."""
+    parser = argparse.ArgumentParser(prog="python -m bus.probe", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="what", required=True)
+    p = sub.add_parser("pub", help="publish numbered Probe messages")
+    add_config_arguments(p)
+    p.add_argument("--name", default="probe")
+    p.add_argument("--count", type=int, default=100)
+    p.add_argument("--rate", type=float, default=100.0, help="messages per second (0: flat out)")
+    p.add_argument("--size", type=int, default=100, help="approximate payload bytes")
+    p.add_argument("--wait-for", action="append", default=[], metavar="ROLE",
+                   help="wait until a process of this role is present before publishing")
+    p.add_argument("--linger", type=float, default=0.2, help="seconds to stay after the last put")
+    p.add_argument("--dump", type=Path, default=None, help="write every payload sent to this file (msgpack stream)")
+    p.set_defaults(_run=_pub)
+    p = sub.add_parser("sink", help="write every sample received to a TSV file")
+    add_config_arguments(p)
+    p.add_argument("--name", default="sink")
+    p.add_argument("--keys", action="append", required=True, metavar="EXPR")
+    p.add_argument("--count", type=int, default=0, help="stop after this many samples (0: at the timeout)")
+    p.add_argument("--timeout", type=float, default=30.0)
+    p.add_argument("--out", type=Path, required=True)
+    p.set_defaults(_run=_sink)
+    args = parser.parse_args(argv)
+    return args._run(args)
 
 
 if __name__ == "__main__":

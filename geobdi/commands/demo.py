@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
         group.start("router", geobdi_command("router", "--listen", endpoint, "--cell", args.cell))
         wait_for_port(port, 10)
         group.start("recorder", geobdi_command("record", "--out", str(out), *bus))
-        pubs = [group.start(f"probe{i}", [sys.executable, "-m", "bus.probe", *bus, "--name", f"probe{i}",
+        pubs = [group.start(f"probe{i}", [sys.executable, "-m", "bus.probe", "pub", *bus, "--name", f"probe{i}",
                                           "--count", str(args.count), "--rate", str(args.rate),
                                           "--wait-for", "recorder"])
                 for i in range(1, args.publishers + 1)]
