@@ -74,7 +74,10 @@ def _sink(args: argparse.Namespace) -> int:
     def on_sample(sample: zenoh.Sample) -> None:
         t = time.perf_counter_ns()
         with lock:
-            lines.append(f"{t}\t{sample.key_expr}\t{sample.payload.to_bytes().hex()}\t{sample.encoding}")
+            if args.times_only:
+                lines.append(t)
+            else:
+                lines.append(f"{t}\t{sample.key_expr}\t{sample.payload.to_bytes().hex()}\t{sample.encoding}")
             if args.count and len(lines) >= args.count:
                 done.set()
 
@@ -86,7 +89,7 @@ def _sink(args: argparse.Namespace) -> int:
         for s in subs:
             s.undeclare()
     with lock:
-        Path(args.out).write_text("".join(line + "\n" for line in lines))
+        Path(args.out).write_text("".join(f"{line}\n" for line in lines))
     return 0 if (not args.count or len(lines) >= args.count) else 1
 
 
@@ -113,6 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--count", type=int, default=0, help="stop after this many samples (0: at the timeout)")
     p.add_argument("--timeout", type=float, default=30.0)
     p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--times-only", action="store_true", help="keep only receive times (the fastest subscriber)")
     p.set_defaults(_run=_sink)
     args = parser.parse_args(argv)
     return args._run(args)
