@@ -1,0 +1,54 @@
+"""Run the geometry server: INT queries, act (plan + execute), facts and world changes on `cell/<c>/geometry/int`."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+from pathlib import Path
+
+from bus.config import add_config_arguments, options_from_args
+from geobdi.paths import DEFAULT_CELL_CONFIG
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of `geobdi geometry`."""
+    parser.add_argument("--config", type=Path, default=DEFAULT_CELL_CONFIG, help="the cell config (TOML)")
+    add_config_arguments(parser)
+    parser.add_argument("--seed", type=int, default=None, help="planner and IK seed (default: the config's)")
+    parser.add_argument("--speed-factor", type=float, default=1.0,
+                        help="simulated motions run this many times faster than real time")
+    parser.add_argument("--workers", type=int, default=4, help="requests served at once")
+    parser.epilog = "example: geobdi geometry --config configs/cell.toml  (then: geobdi query canMov k1 curr gr1)"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load the cell, serve until SIGINT/SIGTERM."""
+    from bus.session import Bus, open_session
+    from geometry_server.server import GeometryServer
+    from geometry_server.service import GeometryService
+
+    options = options_from_args(args)
+    server_box: list[GeometryServer] = []
+
+    def on_world(state) -> None:
+        if server_box:
+            server_box[0].publish_world(state)
+
+    service = GeometryService.from_config(args.config, seed=args.seed, speed_factor=args.speed_factor,
+                                          on_world=on_world)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with open_session(options) as session:
+        bus = Bus(session, options.cell)
+        server = GeometryServer(bus, service, workers=args.workers)
+        server_box.append(server)
+        server.setup()
+        print(f"geobdi geometry: serving cell {options.cell} from {args.config}", file=sys.stderr, flush=True)
+        stop.wait()
+        server.shutdown()
+        bus.close()
+    print(f"geobdi geometry: served {server.served} requests ({server.bad} undecodable)", file=sys.stderr)
+    return 0

@@ -1,0 +1,83 @@
+"""Ask the geometry server a geometric predicate (INT), or plan and execute it (--act), from the command line.
+
+Exit code: 0 when the answer is true, 1 when it is false, 2 when the request was bad or nobody answered.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from bus.config import add_config_arguments, options_from_args
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of `geobdi query`."""
+    parser.add_argument("pred", help="the predicate, e.g. canMov, canMovGr, att, vol, coll, near")
+    parser.add_argument("args", nargs="*", help="its arguments; `curr` is the current pose, `null` an unused one")
+    add_config_arguments(parser)
+    kind = parser.add_mutually_exclusive_group()
+    kind.add_argument("--act", action="store_true", help="plan and execute (INT, then exec and post)")
+    kind.add_argument("--kind", default=None,
+                      help="request kind (int, act, facts, attach, detach, add_body, world); "
+                           "default: facts for att/vol/coll/near, else int")
+    parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                        help="extra request parameter (VALUE parsed as JSON when it can be)")
+    parser.add_argument("--json", action="store_true", help="print the reply as one JSON object")
+    parser.add_argument("--timeout", type=float, default=None, metavar="S", help="how long to wait for the reply")
+    parser.epilog = ("examples: geobdi query canMov k1 curr gr1 --json    "
+                     "geobdi query canMovGr k1 gr5 curr pc --act    geobdi query coll k1 k2")
+
+
+FACT_PREDICATES = {"att", "vol", "coll", "near"}
+
+
+def run(args: argparse.Namespace) -> int:
+    """Send one request and print the reply."""
+    from bus.messages import GeometryRequest
+    from bus.session import Bus, open_session
+    from geometry_server.client import GeometryClient
+
+    options = options_from_args(args)
+    kind = "act" if args.act else args.kind or ("facts" if args.pred in FACT_PREDICATES else "int")
+    params = {}
+    for item in args.param:
+        key, sep, value = item.partition("=")
+        if not sep:
+            print(f"geobdi query: --param {item!r}: expected KEY=VALUE", file=sys.stderr)
+            return 2
+        try:
+            params[key] = json.loads(value)
+        except json.JSONDecodeError:
+            params[key] = value
+    with open_session(options) as session:
+        bus = Bus(session, options.cell)
+        reply = GeometryClient(bus, requester="cli").ask(
+            GeometryRequest(kind, args.pred, tuple(args.args), "cli", params), args.timeout)
+        bus.close()
+    if args.json:
+        doc = {"ok": reply.ok, "facts": list(reply.facts), "plan": reply.plan, "reason": reply.reason,
+               "planning_ms": reply.planning_ms}
+        if reply.error:
+            doc["error"] = reply.error
+        doc.update(reply.extra)
+        print(json.dumps(doc))
+    else:
+        if reply.error:
+            print(f"error: {reply.error}")
+        else:
+            print("true" if reply.ok else "false")
+            for fact in reply.facts:
+                print(f"  {fact}")
+            if reply.reason:
+                print(f"  reason: {reply.reason}")
+            if reply.plan:
+                print(f"  plan: {len(reply.plan.get('waypoints', []))} waypoints, "
+                      f"{(reply.plan.get('times') or [0])[-1]:.2f} s")
+            print(f"  planning: {reply.planning_ms:.1f} ms")
+    if reply.error:
+        if not args.json:
+            print(f"geobdi query: {reply.error}", file=sys.stderr)
+        return 2
+    return 0 if reply.ok else 1

@@ -1,0 +1,94 @@
+"""Asking the geometry server over Zenoh; imports only the bus (no OMPL, pinocchio or FCL), so agents can use it."""
+
+from __future__ import annotations
+
+import logging
+import threading
+from concurrent.futures import Future
+from typing import Any
+
+import zenoh
+
+from bus import codec, keys
+from bus.errors import BusError, BusTimeout, DecodeError
+from bus.messages import GeometryReply, GeometryRequest
+from bus.session import Bus
+
+log = logging.getLogger(__name__)
+
+DEFAULT_TIMEOUT_S = 30.0
+ACT_TIMEOUT_S = 120.0
+
+
+class GeometryUnavailable(BusError):
+    """No geometry server answered on the cell's INT key."""
+
+    def __init__(self, key: str) -> None:
+        self.key = key
+        super().__init__(f"no geometry server answers on {key} (is `geobdi geometry` running in this cell?)")
+
+
+class GeometryClient:
+    """Sends GeometryRequests to `cell/<c>/geometry/int` and returns GeometryReplies, blocking or as futures."""
+
+    def __init__(self, bus: Bus, requester: str = "") -> None:
+        self._bus = bus
+        self._key = keys.geometry_int(bus.cell)
+        self._requester = requester
+
+    def ask_async(self, request: GeometryRequest, timeout_s: float | None = None) -> Future[GeometryReply]:
+        """Send `request`; the future resolves to the reply, or fails with GeometryUnavailable/BusTimeout."""
+        if timeout_s is None:
+            timeout_s = ACT_TIMEOUT_S if request.kind == "act" else DEFAULT_TIMEOUT_S
+        if self._requester and not request.requester:
+            request = GeometryRequest(request.kind, request.pred, request.args, self._requester, request.params)
+        fut: Future[GeometryReply] = Future()
+        fut.set_running_or_notify_cancel()
+        lock = threading.Lock()
+        key = self._key
+
+        def on_reply(reply: zenoh.Reply) -> None:
+            with lock:
+                if fut.done():
+                    return
+                if reply.ok is None:
+                    err = reply.err.payload.to_bytes().decode(errors="replace") if reply.err else "error"
+                    if "timeout" in err.lower():
+                        fut.set_exception(BusTimeout(f"the geometry server's reply on {key}", timeout_s))
+                    else:
+                        fut.set_exception(BusError(f"{key}: {err}"))
+                    return
+                sample = reply.ok
+                try:
+                    env = codec.decode(key, sample.payload.to_bytes(), str(sample.encoding))
+                except DecodeError as exc:
+                    fut.set_exception(exc)
+                    return
+                if not isinstance(env.message, GeometryReply):
+                    fut.set_exception(DecodeError(key, env.type_name, "expected a GeometryReply"))
+                    return
+                fut.set_result(env.message)
+
+        def on_done() -> None:
+            with lock:
+                if not fut.done():
+                    fut.set_exception(GeometryUnavailable(key))
+
+        payload = self._bus.encode(key, request)
+        self._bus.session.get(key, zenoh.handlers.Callback(on_reply, on_done), payload=payload,
+                              encoding=zenoh.Encoding(codec.encoding_of(request)), timeout=timeout_s,
+                              target=zenoh.QueryTarget.BEST_MATCHING)
+        return fut
+
+    def ask(self, request: GeometryRequest, timeout_s: float | None = None) -> GeometryReply:
+        """Send `request` and wait for the reply."""
+        fut = self.ask_async(request, timeout_s)
+        wait = (timeout_s or (ACT_TIMEOUT_S if request.kind == "act" else DEFAULT_TIMEOUT_S)) + 5.0
+        try:
+            return fut.result(wait)
+        except TimeoutError:
+            raise BusTimeout(f"the geometry server's reply on {self._key}", wait) from None
+
+    def query(self, pred: str, *args: str, act: bool = False, **params: Any) -> GeometryReply:
+        """INT(pred, args) (or act, with act=True)."""
+        return self.ask(GeometryRequest("act" if act else "int", pred, tuple(args), self._requester, params))

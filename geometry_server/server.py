@@ -1,0 +1,144 @@
+"""The geometry server on Zenoh: a thin adapter that serves GeometryService requests on `cell/<c>/geometry/int`.
+
+Every query and its reply also go out on `cell/<c>/geometry/audit`, and arm joint states during
+motions on `cell/<c>/geometry/world`, so recordings hold the whole exchange. A request that does
+not decode gets an error reply that says why; the server keeps serving.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, Protocol
+
+import zenoh
+
+from bus import codec, keys
+from bus.errors import DecodeError
+from bus.messages import GeometryAudit, GeometryReply, GeometryRequest, WorldState
+from bus.presence import declare_presence
+from bus.session import Bus
+
+log = logging.getLogger(__name__)
+
+REPLY_FIELDS = {f.name for f in dataclasses.fields(GeometryReply)}
+
+
+class Service(Protocol):
+    """What the server needs of the in-process geometry service."""
+
+    def handle(self, request: dict[str, Any]) -> dict[str, Any]: ...
+
+
+class GeometryServer:
+    """Serves one cell's geometry queries; `setup()` declares, `shutdown()` undeclares."""
+
+    def __init__(self, bus: Bus, service: Service, *, workers: int = 4, name: str = "server",
+                 clock_ns: Callable[[], int] = time.time_ns) -> None:
+        self._bus = bus
+        self._service = service
+        self._workers = workers
+        self._name = name
+        self._clock_ns = clock_ns
+        self._key = keys.geometry_int(bus.cell)
+        self._audit_key = keys.geometry_audit(bus.cell)
+        self._world_key = keys.geometry_world(bus.cell)
+        self._pool: ThreadPoolExecutor | None = None
+        self._queryable: zenoh.Queryable | None = None
+        self._token: zenoh.LivelinessToken | None = None
+        self._lock = threading.Lock()
+        self.served = 0
+        self.bad = 0
+
+    def setup(self) -> GeometryServer:
+        """Declare the queryable, then presence (the readiness signal)."""
+        self._pool = ThreadPoolExecutor(self._workers, thread_name_prefix="geometry")
+        self._queryable = self._bus.session.declare_queryable(self._key, self._on_query, complete=True)
+        self._token = declare_presence(self._bus.session, self._bus.cell, "geometry", self._name)
+        return self
+
+    def publish_world(self, state: Any) -> None:
+        """Publish a world state (a WorldState or a map with its fields) on the world key."""
+        if not isinstance(state, WorldState):
+            state = codec.to_message(codec.message_type(WorldState), dict(state), self._world_key)
+        self._bus.put(self._world_key, state, reliable=False)  # a stale joint state is worth less than a late one
+
+    def _on_query(self, query: zenoh.Query) -> None:
+        received_ns = self._clock_ns()
+        try:
+            request = self._decode(query)
+        except DecodeError as exc:
+            with self._lock:
+                self.bad += 1
+            log.warning("%s", exc)
+            self._reply(query, {"ok": False, "error": str(exc)}, {"undecodable": True}, received_ns)
+            return
+        assert self._pool is not None
+        self._pool.submit(self._serve, query, request, received_ns)
+
+    def _decode(self, query: zenoh.Query) -> dict[str, Any]:
+        if query.payload is None:
+            raise DecodeError(self._key, "", "the query has no payload (expected a GeometryRequest)")
+        env = codec.decode(self._key, query.payload.to_bytes(), str(query.encoding))
+        if not isinstance(env.message, GeometryRequest):
+            raise DecodeError(self._key, env.type_name, "expected a GeometryRequest/1")
+        return env.data()
+
+    def _serve(self, query: zenoh.Query, request: dict[str, Any], received_ns: int) -> None:
+        try:
+            reply = self._service.handle(dict(request, args=list(request.get("args", ()))))
+        except Exception as exc:  # the server outlives any single bad request
+            log.exception("request %s failed", request)
+            reply = {"ok": False, "error": f"internal error: {type(exc).__name__}: {exc}"}
+        self._reply(query, reply, request, received_ns)
+
+    def _reply(self, query: zenoh.Query, reply: dict[str, Any], request: dict[str, Any], received_ns: int) -> None:
+        fields = {k: v for k, v in reply.items() if k in REPLY_FIELDS and k != "extra"}
+        extra = {k: v for k, v in reply.items() if k not in REPLY_FIELDS}
+        fields.setdefault("ok", False)
+        fields["facts"] = tuple(fields.get("facts", ()))
+        message = GeometryReply(**fields, extra=extra)
+        try:
+            query.reply(self._key, self._bus.encode(self._key, message),
+                        encoding=zenoh.Encoding(codec.encoding_of(GeometryReply)))
+        except zenoh.ZError as exc:
+            log.warning("could not reply to a query on %s: %s", self._key, exc)
+        finally:
+            query.drop()
+        done_ns = self._clock_ns()
+        with self._lock:
+            self.served += 1
+        audit = GeometryAudit(request=_plain(request), reply=_plain(codec_data(message)),
+                              served_ns=done_ns, duration_ns=done_ns - received_ns)
+        self._bus.put(self._audit_key, audit)
+
+    def shutdown(self) -> None:
+        """Stop serving and wait for the requests in progress."""
+        if self._token is not None:
+            self._token.undeclare()
+            self._token = None
+        if self._queryable is not None:
+            self._queryable.undeclare()
+            self._queryable = None
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=False)
+            self._pool = None
+
+
+def codec_data(message: Any) -> dict[str, Any]:
+    """A message's fields as a plain map."""
+    return {f.name: getattr(message, f.name) for f in dataclasses.fields(message)}
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return value
