@@ -3,6 +3,7 @@
 API (the G1/G2 contract, /work/notes/geometry-interface.md):
     ArmSpec(name, urdf_path, base_pose)          load_arm(spec) -> Arm       arm_from_urdf_text(name, text, base_pose)
     Arm.name, .lower, .upper, .vmax_rad_s, .link_names ("k1/base_link".."k1/link_6"), .base_pose
+    Arm.adjacent_pairs, .self_collision_excluded (adjacent + BOX_OVERLAP_PAIRS, frozensets of link names)
     Arm.link_poses(q) -> {link name: world pose of the link frame}
     Arm.collision_boxes(q) -> {link name: (Shape, world pose of the shape centre)}
     Arm.tool_pose(q), Arm.flange_pose(q)          world poses of tool0 and the flange
@@ -37,6 +38,7 @@ __all__ = [
     "arm_from_urdf_text",
     "DEFAULT_URDF",
     "LINKS",
+    "BOX_OVERLAP_PAIRS",
     "TOOL_FRAME",
     "FLANGE_FRAME",
 ]
@@ -47,6 +49,11 @@ DEFAULT_URDF = Path(__file__).resolve().parent.parent / "configs" / "robots" / "
 LINKS = ("base_link", "link_1", "link_2", "link_3", "link_4", "link_5", "link_6")
 TOOL_FRAME = "tool0"
 FLANGE_FRAME = "flange"
+# Links two apart whose *bounding boxes* overlap around the joint between them although the real links
+# are built not to touch there (link_4's fork straddles the 8 cm link_5; link_2's elbow end vs the back of
+# link_4): with boxes they "collide" in ~65% / ~70% of random configurations, so, like the "Never" entries
+# of a MoveIt SRDF, they are left out of self-collision together with the adjacent pairs.
+BOX_OVERLAP_PAIRS = (("link_2", "link_4"), ("link_4", "link_6"))
 
 
 class RobotModelError(GeobdiError):
@@ -153,6 +160,9 @@ class Arm:
             raise RobotModelError(source, f"links without a collision box: {missing}")
         # Parent/child links: they always touch at the joint, so self-collision skips these pairs.
         self.adjacent_pairs = tuple((self.link_names[i], self.link_names[i + 1]) for i in range(len(LINKS) - 1))
+        self.self_collision_excluded = frozenset(
+            [frozenset(p) for p in self.adjacent_pairs] + [frozenset((f"{name}/{a}", f"{name}/{b}")) for a, b in BOX_OVERLAP_PAIRS]
+        )
         self._source = source
 
     def copy(self) -> Arm:

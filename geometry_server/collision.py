@@ -1,0 +1,536 @@
+"""CollisionScene: validity of arm configurations against the cell, the other arm and attached bodies (coal).
+
+Checker choice, by measurement (benchmarks/bench_engine.py, 2-core box, one KR6 vs a 20-box cell):
+the coal path below (pinocchio FK + self pairs in one C++ call, then a coal broad-phase
+manager-vs-manager collide, C++ callback) costs ~7-9 us per check; the python-fcl path (FK, per-link
+setTransform and a broad-phase collide driven from Python) ~35-45 us. Both agree on random
+configurations (tests/geometry_server/test_collision.py), so coal is the hot path and python-fcl is the
+independent cross-check (geometry_server/collision_fcl.py).
+
+How a check works, and why it scales: for each (arm, ignore set) a `_ArmChecker` is built once and
+cached until the scene's structure changes. It holds
+  * a pinocchio GeometryModel of the arm's own bodies (base, links, attached bodies) with the self
+    pairs that count (not adjacent links, not Arm.self_collision_excluded, not allowed pairs), and
+  * a coal DynamicAABBTree of every *other* body (world bodies, other arms' links and their attached
+    bodies, posed at their current configuration) minus the ignored ones, built once: a check only
+    moves the ~7-9 moving boxes, so 1000 extra obstacles cost a tree descent, not 1000 updates
+    (pinocchio's own BroadPhaseManager refits every object on every check, which is O(n)).
+Bodies that have an allowed contact with one of the arm's moving bodies (a held part and the fixture
+it sits in) are kept out of the tree and checked pairwise against the moving bodies they are not
+allowed with, so allowed contacts never mask real ones.
+
+`ignore` (body names, or arm names meaning all of that arm's bodies, treated as absent) selects a
+cached checker: the first query with a new ignore set builds one (~0.1 ms for a 20-box cell), the next
+ones cost a dict lookup. Unknown names in `ignore` are simply absent already.
+
+Thread safety: a CollisionScene is NOT thread-safe (pinocchio Data, coal managers and the checker cache
+are mutated by every query). Use one scene per worker thread: `scene.clone()` builds an independent copy
+(shared read-only pinocchio Models, everything else new) in well under a millisecond for the default cell.
+
+API (contract: /work/notes/geometry-interface.md):
+    CollisionScene(arms)                          .arm(name), .arm_names
+    add_body(name, shape, pose) / remove_body / set_body_pose / body_pose / body_shape / body_names
+    attach(body, arm, rel_pose) / detach(body) / attachment(body) -> (arm, rel_pose) | None
+    allow(a, b) / disallow(a, b) / allowed_pairs()
+    set_arm_q(arm, q) / arm_q(arm) / arm_bodies(arm)
+    is_valid(arm, q, ignore) / colliding_pairs(arm, q, ignore) / motion_valid(arm, q0, q1, resolution_rad, ignore)
+    clone()
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import OrderedDict
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from geobdi.errors import GeobdiError
+from geometry_server.robots import Arm
+from geometry_server.shapes import Shape
+
+__all__ = ["CollisionScene", "SceneError", "Shape", "motion_steps"]
+
+log = logging.getLogger(__name__)
+
+_MAX_CACHED_CHECKERS = 32
+
+
+class SceneError(GeobdiError):
+    """A scene operation names a body or arm that does not exist, or would clash with an existing one."""
+
+    def __init__(self, name: str, problem: str) -> None:
+        self.name = name
+        self.problem = problem
+        super().__init__(f"collision scene: {name!r}: {problem}")
+
+
+@dataclass(slots=True)
+class _Body:
+    name: str
+    shape: Shape
+    geom: coal.CollisionGeometry
+    obj: coal.CollisionObject  # posed in the world, shared by every checker's tree
+    pose: np.ndarray  # world pose of the shape centre
+    arm: str | None = None  # the arm it belongs to (its link) or hangs on (attached)
+    rel_pose: np.ndarray | None = None  # attached: pose relative to the arm's tool0
+    is_link: bool = False
+
+
+def coal_geometry(shape: Shape) -> coal.CollisionGeometry:
+    if shape.kind == "box":
+        return coal.Box(*shape.size)
+    if shape.kind == "cylinder":
+        return coal.Cylinder(shape.size[0], shape.size[1])
+    return coal.Sphere(shape.size[0])
+
+
+def _coal_tf(pose: np.ndarray) -> coal.Transform3s:
+    return coal.Transform3s(np.ascontiguousarray(pose[:3, :3]), np.ascontiguousarray(pose[:3, 3]))
+
+
+def motion_steps(q0: np.ndarray, q1: np.ndarray, resolution_rad: float) -> int:
+    """Number of equal segments so that no joint moves more than resolution_rad between checks."""
+    span = float(np.max(np.abs(np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float))))
+    return max(1, math.ceil(span / resolution_rad - 1e-12))
+
+
+def _bisection_order(n: int) -> list[int]:
+    # Midpoints first: a colliding motion usually collides somewhere in the middle, so this rejects early.
+    order: list[int] = [n]
+    seen = {0, n}
+    queue = [(0, n)]
+    while queue:
+        nxt = []
+        for lo, hi in queue:
+            if hi - lo < 2:
+                continue
+            mid = (lo + hi) // 2
+            if mid not in seen:
+                seen.add(mid)
+                order.append(mid)
+            nxt.extend(((lo, mid), (mid, hi)))
+        queue = nxt
+    return order
+
+
+class CollisionScene:
+    """Arms, world bodies, attachments and allowed contacts; answers validity queries (see module docstring)."""
+
+    def __init__(self, arms: Sequence[Arm]) -> None:
+        self._arms: dict[str, Arm] = {}
+        self._q: dict[str, np.ndarray] = {}
+        self._bodies: dict[str, _Body] = {}
+        self._allowed: set[frozenset[str]] = set()
+        self._auto_allowed: dict[str, frozenset[str]] = {}  # attach() allows body<->link_6; detach() undoes it
+        self._version = 0
+        self._checkers: OrderedDict[tuple[str, frozenset[str]], _ArmChecker] = OrderedDict()
+        for arm in arms:
+            if arm.name in self._arms:
+                raise SceneError(arm.name, "two arms with the same name")
+            own = arm.copy()
+            self._arms[arm.name] = own
+            self._q[arm.name] = own.clip(np.zeros(6))
+            for link, (shape, pose) in own.collision_boxes(self._q[arm.name]).items():
+                self._new_body(link, shape, pose, arm=arm.name, is_link=True)
+
+    # ---- arms -------------------------------------------------------------------------------------
+    @property
+    def arm_names(self) -> tuple[str, ...]:
+        return tuple(self._arms)
+
+    def arm(self, name: str) -> Arm:
+        try:
+            return self._arms[name]
+        except KeyError:
+            raise SceneError(name, f"no such arm (arms: {sorted(self._arms)})") from None
+
+    def arm_q(self, arm: str) -> np.ndarray:
+        self.arm(arm)
+        return self._q[arm].copy()
+
+    def set_arm_q(self, arm: str, q: np.ndarray) -> None:
+        """Move an arm (and what hangs on it); other arms' checks see it there from now on."""
+        a = self.arm(arm)
+        q = np.array(q, dtype=float)
+        if q.shape != (6,):
+            raise SceneError(arm, f"joint vector must have 6 entries, got shape {q.shape}")
+        self._q[arm] = q
+        moved = []
+        for link, (_, pose) in a.collision_boxes(q).items():
+            moved.append(self._place(link, pose))
+        tool = a.tool_pose(q)
+        for body in self._bodies.values():
+            if body.arm == arm and not body.is_link:
+                assert body.rel_pose is not None
+                moved.append(self._place(body.name, tool @ body.rel_pose))
+        self._notify_moved(moved)
+
+    def arm_bodies(self, arm: str) -> tuple[str, ...]:
+        """The arm's links followed by the bodies currently attached to it (sorted)."""
+        a = self.arm(arm)
+        attached = sorted(b.name for b in self._bodies.values() if b.arm == arm and not b.is_link)
+        return a.link_names + tuple(attached)
+
+    # ---- bodies -----------------------------------------------------------------------------------
+    def body_names(self) -> tuple[str, ...]:
+        """World and movable bodies (not arm links), attached ones included, in insertion order."""
+        return tuple(n for n, b in self._bodies.items() if not b.is_link)
+
+    def has_body(self, name: str) -> bool:
+        return name in self._bodies
+
+    def add_body(self, name: str, shape: Shape, pose: np.ndarray) -> None:
+        if name in self._bodies or name in self._arms:
+            raise SceneError(name, "a body or arm with this name already exists")
+        if "/" in name and name.split("/", 1)[0] in self._arms:
+            raise SceneError(name, "names '<arm>/...' are reserved for arm links")
+        self._new_body(name, shape, np.array(pose, dtype=float))
+        self._version += 1
+
+    def remove_body(self, name: str) -> None:
+        body = self._body(name, movable=True)
+        del self._bodies[body.name]
+        self._allowed = {p for p in self._allowed if name not in p}
+        self._auto_allowed.pop(name, None)
+        self._version += 1
+
+    def body_pose(self, name: str) -> np.ndarray:
+        """World pose of a body's shape centre (for a link: of its collision box)."""
+        return self._body(name).pose.copy()
+
+    def body_shape(self, name: str) -> Shape:
+        return self._body(name).shape
+
+    def set_body_pose(self, name: str, pose: np.ndarray) -> None:
+        """Move a world body; for an attached body this changes where it sits relative to tool0."""
+        body = self._body(name, movable=True)
+        pose = np.array(pose, dtype=float)
+        if body.arm is not None:
+            a = self._arms[body.arm]
+            body.rel_pose = np.linalg.inv(a.tool_pose(self._q[body.arm])) @ pose
+            self._version += 1  # it is part of an arm's moving set: that arm's checkers must be rebuilt
+        self._notify_moved([self._place(name, pose)])
+
+    # ---- attachments and allowed contacts ---------------------------------------------------------
+    def attach(self, body: str, arm: str, rel_pose: np.ndarray) -> None:
+        """Fix `body` to the arm's tool0 (world = tool0 @ rel_pose); contact with <arm>/link_6 becomes allowed."""
+        b = self._body(body, movable=True)
+        a = self.arm(arm)
+        if b.arm is not None:
+            raise SceneError(body, f"already attached to {b.arm}")
+        b.arm = arm
+        b.rel_pose = np.array(rel_pose, dtype=float)
+        pair = frozenset((body, f"{arm}/link_6"))
+        if pair not in self._allowed:
+            self._allowed.add(pair)
+            self._auto_allowed[body] = pair
+        self._place(body, a.tool_pose(self._q[arm]) @ b.rel_pose)
+        self._version += 1
+
+    def detach(self, body: str) -> None:
+        """Release `body`: it stays where it is now, as a world body."""
+        b = self._body(body, movable=True)
+        if b.arm is None:
+            raise SceneError(body, "is not attached")
+        b.arm = None
+        b.rel_pose = None
+        auto = self._auto_allowed.pop(body, None)
+        if auto is not None:
+            self._allowed.discard(auto)
+        self._version += 1
+
+    def attachment(self, body: str) -> tuple[str, np.ndarray] | None:
+        b = self._body(body, movable=True)
+        if b.arm is None:
+            return None
+        assert b.rel_pose is not None
+        return b.arm, b.rel_pose.copy()
+
+    def allow(self, a: str, b: str) -> None:
+        """Contact between bodies a and b is not a collision (tool on flange, part in gripper or fixture)."""
+        self._body(a)
+        self._body(b)
+        pair = frozenset((a, b))
+        self._allowed.add(pair)
+        # An explicit allow outlives detach(): it is no longer "ours".
+        for body, auto in list(self._auto_allowed.items()):
+            if auto == pair:
+                del self._auto_allowed[body]
+        self._version += 1
+
+    def disallow(self, a: str, b: str) -> None:
+        pair = frozenset((a, b))
+        self._allowed.discard(pair)
+        for body, auto in list(self._auto_allowed.items()):
+            if auto == pair:
+                del self._auto_allowed[body]
+        self._version += 1
+
+    def allowed_pairs(self) -> frozenset[frozenset[str]]:
+        return frozenset(self._allowed)
+
+    def is_allowed(self, a: str, b: str) -> bool:
+        return frozenset((a, b)) in self._allowed
+
+    # ---- queries ----------------------------------------------------------------------------------
+    def is_valid(self, arm: str, q: np.ndarray, ignore: frozenset[str] = frozenset()) -> bool:
+        """True iff the arm (+ attached bodies) at q touches nothing that counts. HOT PATH."""
+        chk = self._checkers.get((arm, ignore))
+        if chk is None or chk.version != self._version:
+            chk = self._checker(arm, ignore)
+        return chk.check(q)
+
+    def colliding_pairs(self, arm: str, q: np.ndarray, ignore: frozenset[str] = frozenset()) -> list[tuple[str, str]]:
+        """Every colliding (moving body, other body) pair at q by body name, sorted; self pairs included."""
+        return self._checker(arm, ignore).pairs(np.asarray(q, dtype=float))
+
+    def motion_valid(
+        self,
+        arm: str,
+        q0: np.ndarray,
+        q1: np.ndarray,
+        resolution_rad: float,
+        ignore: frozenset[str] = frozenset(),
+        check_start: bool = False,
+    ) -> bool:
+        """Straight joint-space motion q0 -> q1 checked so that no joint moves more than resolution_rad between checks."""
+        q0 = np.asarray(q0, dtype=float)
+        dq = np.asarray(q1, dtype=float) - q0
+        n = motion_steps(q0, q1, resolution_rad)
+        chk = self._checker(arm, ignore)
+        if check_start and not chk.check(q0):
+            return False
+        return all(chk.check(q0 + dq * (i / n)) for i in _bisection_order(n))
+
+    def validity_fn(self, arm: str, ignore: frozenset[str] = frozenset()):
+        """A `q -> bool` closure for the planner with the checker lookup hoisted out of the hot loop."""
+        scene = self
+
+        def is_valid(q: np.ndarray) -> bool:
+            return scene.is_valid(arm, q, ignore)
+
+        return is_valid
+
+    # ---- copying ----------------------------------------------------------------------------------
+    def clone(self) -> CollisionScene:
+        """An independent scene in the same state, for another thread."""
+        other = CollisionScene(list(self._arms.values()))
+        for name, body in self._bodies.items():
+            if not body.is_link:
+                other._new_body(name, body.shape, body.pose.copy())
+        for name, body in self._bodies.items():
+            if not body.is_link and body.arm is not None:
+                b = other._bodies[name]
+                b.arm, b.rel_pose = body.arm, None if body.rel_pose is None else body.rel_pose.copy()
+        other._allowed = set(self._allowed)
+        other._auto_allowed = dict(self._auto_allowed)
+        for arm, q in self._q.items():
+            other.set_arm_q(arm, q)
+        other._version += 1
+        return other
+
+    @property
+    def version(self) -> int:
+        """Bumped on every structural change (bodies, attachments, allowed pairs)."""
+        return self._version
+
+    # ---- internals --------------------------------------------------------------------------------
+    def _new_body(self, name: str, shape: Shape, pose: np.ndarray, arm: str | None = None, is_link: bool = False) -> _Body:
+        geom = coal_geometry(shape)
+        obj = coal.CollisionObject(geom, _coal_tf(pose))
+        obj.computeAABB()
+        body = _Body(name, shape, geom, obj, np.array(pose, dtype=float), arm=arm, is_link=is_link)
+        self._bodies[name] = body
+        return body
+
+    def _body(self, name: str, movable: bool = False) -> _Body:
+        body = self._bodies.get(name)
+        if body is None:
+            raise SceneError(name, "no such body")
+        if movable and body.is_link:
+            raise SceneError(name, "is an arm link; move it with set_arm_q")
+        return body
+
+    def _place(self, name: str, pose: np.ndarray) -> _Body:
+        body = self._bodies[name]
+        body.pose = np.array(pose, dtype=float)
+        # coal's setTransform does not refresh the AABB the broad phase reads: computeAABB() is required.
+        body.obj.setTransform(_coal_tf(body.pose))
+        body.obj.computeAABB()
+        return body
+
+    def _notify_moved(self, bodies: Iterable[_Body]) -> None:
+        bodies = list(bodies)
+        for chk in self._checkers.values():
+            if chk.version == self._version:
+                chk.moved(bodies)
+
+    def _checker(self, arm: str, ignore: frozenset[str]) -> _ArmChecker:
+        key = (arm, ignore)
+        chk = self._checkers.get(key)
+        if chk is not None and chk.version == self._version:
+            self._checkers.move_to_end(key)
+            return chk
+        if chk is not None or any(c.version != self._version for c in self._checkers.values()):
+            # Stale checkers hold trees of the old structure: drop them all at once.
+            self._checkers = OrderedDict((k, c) for k, c in self._checkers.items() if c.version == self._version)
+        chk = _ArmChecker(self, self.arm(arm), self._expand_ignore(ignore))
+        self._checkers[key] = chk
+        while len(self._checkers) > _MAX_CACHED_CHECKERS:
+            self._checkers.popitem(last=False)
+        return chk
+
+    def _expand_ignore(self, ignore: Iterable[str]) -> frozenset[str]:
+        out: set[str] = set()
+        for name in ignore:
+            if name in self._arms:
+                out.update(b.name for b in self._bodies.values() if b.arm == name)
+            else:
+                out.add(name)
+        return frozenset(out)
+
+
+class _ArmChecker:
+    """The prepared state for validity queries of one arm with one ignore set (see module docstring)."""
+
+    def __init__(self, scene: CollisionScene, arm: Arm, ignore: frozenset[str]) -> None:
+        self.version = scene._version
+        self.arm = arm
+        self.model = arm.model
+        self.data = arm.model.createData()
+        # A snapshot: changing the allowed pairs bumps the scene version, which rebuilds this checker.
+        allowed = self.allowed = frozenset(scene._allowed)
+        bodies = scene._bodies
+        base = arm.link_names[0]
+        own = [b for b in bodies.values() if b.arm == arm.name and b.name not in ignore]
+        own.sort(key=lambda b: (not b.is_link, b.name if not b.is_link else arm.link_names.index(b.name)))
+        self.own_names = [b.name for b in own]
+        self.moving_names = [n for n in self.own_names if n != base]
+        tool_fid = arm.model.getFrameId("tool0")
+
+        # Self model: base + links + attached bodies, the pairs that count.
+        self.gself = pin.GeometryModel()
+        self.gmove = pin.GeometryModel()
+        for b in own:
+            if b.is_link:
+                link = b.name.split("/", 1)[1]
+                fid = arm.model.getFrameId(link)
+                joint = arm.model.frames[fid].parentJoint
+                placement = arm.model.frames[fid].placement * pin.SE3(arm.link_shapes[b.name][1])
+            else:
+                assert b.rel_pose is not None
+                fid, joint = tool_fid, arm.model.frames[tool_fid].parentJoint
+                placement = pin.SE3(arm.tool_in_joint6 @ b.rel_pose)
+            self.gself.addGeometryObject(pin.GeometryObject(b.name, joint, fid, placement, b.geom))
+            if b.name != base:
+                self.gmove.addGeometryObject(pin.GeometryObject(b.name, joint, fid, placement, b.geom))
+        self.self_pairs: list[tuple[str, str]] = []
+        for i, a in enumerate(self.own_names):
+            for j in range(i + 1, len(self.own_names)):
+                c = self.own_names[j]
+                pair = frozenset((a, c))
+                if pair in arm.self_collision_excluded or pair in allowed:
+                    continue
+                self.gself.addCollisionPair(pin.CollisionPair(i, j))
+                self.self_pairs.append((a, c))
+        self.gself_data = self.gself.createData()
+        self.gmove_data = self.gmove.createData()
+        self.bpm = pin.BroadPhaseManager_DynamicAABBTreeCollisionManager(self.model, self.gmove, self.gmove_data)
+        self.move_mgr = self.bpm.getManager()
+
+        # Everything else: in the tree, or pairwise when an allowed contact involves a moving body.
+        moving = set(self.moving_names)
+        self.tree = coal.DynamicAABBTreeCollisionManager()
+        self.tree_bodies: list[_Body] = []
+        self.special: list[tuple[int, _Body]] = []  # (index in gmove, other body) pairs checked one by one
+        self.others: list[_Body] = []
+        for b in bodies.values():
+            if b.name in ignore or b.arm == arm.name:
+                continue
+            self.others.append(b)
+            partners = [m for m in moving if frozenset((m, b.name)) in allowed]
+            if partners:
+                for i, m in enumerate(self.moving_names):
+                    if m not in partners:
+                        self.special.append((i, b))
+            else:
+                self.tree.registerObject(b.obj)
+                self.tree_bodies.append(b)
+        self.tree.setup()
+        self.tree_names = {b.name for b in self.tree_bodies}
+        self.has_tree = bool(self.tree_bodies)
+        self.has_self = bool(self.self_pairs)
+        self.request = coal.CollisionRequest()
+        self.result = coal.CollisionResult()
+
+    def __del__(self) -> None:
+        # The broad-phase manager refers to the geometry model/data: let it go first.
+        self.move_mgr = None
+        self.bpm = None
+
+    def moved(self, bodies: list[_Body]) -> None:
+        for b in bodies:
+            if b.name in self.tree_names:
+                self.tree.update(b.obj)
+
+    def check(self, q: np.ndarray) -> bool:
+        model, data = self.model, self.data
+        if self.has_self:
+            # FK, placements and every self pair in one C++ call, stopping at the first hit.
+            if pin.computeCollisions(model, data, self.gself, self.gself_data, q, True):
+                return False
+        else:
+            pin.forwardKinematics(model, data, q)
+        pin.updateGeometryPlacements(model, data, self.gmove, self.gmove_data)
+        self.bpm.update(False)
+        if self.has_tree:
+            cb = coal.CollisionCallBackDefault()
+            self.tree.collide(self.move_mgr, cb)
+            if cb.data.result.isCollision():
+                return False
+        if self.special:
+            oMg, req, res = self.gmove_data.oMg, self.request, self.result
+            for i, other in self.special:
+                res.clear()
+                m = oMg[i]
+                if coal.collide(self.gmove.geometryObjects[i].geometry, coal.Transform3s(m.rotation, m.translation), other.geom, other.obj.getTransform(), req, res):
+                    return False
+        return True
+
+    def pairs(self, q: np.ndarray) -> list[tuple[str, str]]:
+        """Exact list of colliding pairs (slow path: narrow phase on every AABB-overlapping candidate)."""
+        model, data = self.model, self.data
+        out: list[tuple[str, str]] = []
+        pin.computeCollisions(model, data, self.gself, self.gself_data, q, False)
+        for k, (a, b) in enumerate(self.self_pairs):
+            if self.gself_data.collisionResults[k].isCollision():
+                out.append((a, b))
+        pin.updateGeometryPlacements(model, data, self.gmove, self.gmove_data)
+        moving = []
+        for i, name in enumerate(self.moving_names):
+            m = self.gmove_data.oMg[i]
+            obj = coal.CollisionObject(self.gmove.geometryObjects[i].geometry, coal.Transform3s(m.rotation, m.translation))
+            obj.computeAABB()
+            moving.append((name, obj))
+        if self.others:
+            lo = np.array([b.obj.getAABB().min_ for b in self.others])
+            hi = np.array([b.obj.getAABB().max_ for b in self.others])
+        req = coal.CollisionRequest()
+        for name, obj in moving:
+            if not self.others:
+                break
+            box = obj.getAABB()
+            cand = np.nonzero(np.all(lo <= box.max_, axis=1) & np.all(hi >= box.min_, axis=1))[0]
+            for k in cand:
+                other = self.others[int(k)]
+                if frozenset((name, other.name)) in self.allowed:
+                    continue
+                res = coal.CollisionResult()
+                if coal.collide(obj, other.obj, req, res):
+                    out.append((name, other.name))
+        return sorted(out)
