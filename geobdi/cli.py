@@ -27,7 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 def build_parser() -> argparse.ArgumentParser:
     """The full parser with every subcommand whose module is present."""
-    parser = argparse.ArgumentParser(prog="geobdi", description=__doc__)
+    parser = argparse.ArgumentParser(prog="geobdi", description="BDI station agents for a robotic cell, with geometric reasoning over Zenoh.")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, help_text) in COMMANDS.items():
