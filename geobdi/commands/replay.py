@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 import signal
 import sys
 import threading
@@ -45,12 +46,16 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
+    from bus.presence import declare_presence
+
     with open_session(options) as session:
+        token = declare_presence(session, args.cell or options.cell, "replay", re.sub(r"[^A-Za-z0-9_.-]", "_", args.file.stem))
         replayer = Replayer(session, args.file, ropts)
         if sys.stderr.isatty():
             stats = _run_with_progress(replayer, stop, summary.messages)
         else:
             stats = replayer.run(stop)
+        token.undeclare()
     print(f"geobdi replay: {stats.published} messages published in {stats.passes} pass(es)", file=sys.stderr)
     return 0
 
