@@ -1,0 +1,342 @@
+"""Joint-space motion planning with OMPL (RRTConnect by default) and time-parameterisation by velocity limits.
+
+API (contract: /work/notes/geometry-interface.md):
+    PlannerOptions(planner, max_planning_time_s, simplify, max_simplify_time_s, resolution_rad, seed,
+                   interpolate_max_step_rad, range_rad, try_direct, verify_factor, max_verify_retries)
+    PlanStatus: SOLVED, TIMEOUT, INVALID_START, NO_VALID_GOAL, UNVERIFIED
+    PlanResult(status, path, planning_ms, reason, checks, goal_index)   .ok
+    plan_motion(is_valid, start, goals, lower, upper, options) -> PlanResult   (never raises for planning failure)
+    path_valid(is_valid, path, resolution_rad) -> bool
+    Trajectory(waypoints, times_s)   .at(t_s), .duration_s
+    time_parameterise(path, vmax_rad_s, speed_factor) -> Trajectory
+
+Why the pieces are there:
+  * several goals at once: OMPL GoalStates holds every valid IK solution, so RRTConnect grows toward
+    whichever is easiest instead of us planning to each in turn;
+  * `ss.haveExactSolutionPath()`: solve()'s status is truthy for an APPROXIMATE path after a time-out;
+  * simplification is capped: OMPL's reduceVertices (a bounded number of shortcut attempts) by default;
+    the full simplifier, unbounded, costs 5-10x the planning time (NOTES-apis.md), so it is opt-in with
+    its own budget (`simplify="full"`, `max_simplify_time_s`);
+  * a straight-line check first (`try_direct`): short moves between free poses need no tree at all;
+  * after simplification the path is re-checked at resolution/verify_factor, and re-planned at a finer
+    resolution if a segment grazes an obstacle between two checked states, so what comes back is
+    collision-free at 4x the planning resolution (tests re-check that with python-fcl).
+
+Reproducibility: OMPL's RNGs take their seeds from one process-wide seed generator; plan_motion re-seeds
+it (ompl.util.RNG.setSeed) before building its planner, so a call with the same inputs and seed returns
+the same path. Calls running concurrently in several threads share that generator and are not
+reproducible. All OMPL objects live inside plan_motion (none in module globals), which keeps nanobind's
+"leaked instances" warning away at exit.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+
+from geobdi.errors import GeobdiError
+
+__all__ = [
+    "PlannerOptions",
+    "PlanStatus",
+    "PlanResult",
+    "Trajectory",
+    "PlannerError",
+    "plan_motion",
+    "path_valid",
+    "time_parameterise",
+    "interpolate_path",
+]
+
+log = logging.getLogger(__name__)
+
+_PLANNERS = ("RRTConnect", "RRT", "RRTstar", "PRM", "KPIECE1", "BKPIECE1", "LBKPIECE1", "BITstar", "AORRTC")
+
+
+class PlannerError(GeobdiError):
+    """The planner was asked for something that cannot be planned at all (bad options, wrong dimensions)."""
+
+    def __init__(self, problem: str) -> None:
+        self.problem = problem
+        super().__init__(f"planner: {problem}")
+
+
+@dataclass(frozen=True, slots=True)
+class PlannerOptions:
+    """Options of one plan_motion call; units in the names."""
+
+    planner: str = "RRTConnect"  # any name in ompl.geometric, e.g. RRT, PRM, KPIECE1
+    max_planning_time_s: float = 1.0
+    simplify: str = "reduce"  # "reduce" (bounded vertex shortcutting), "full" (OMPL simplify), "none"
+    max_simplify_time_s: float = 0.05  # budget of "full"
+    resolution_rad: float = 0.02  # max joint step between two validity checks along a motion
+    seed: int = 0
+    interpolate_max_step_rad: float = 0.05  # max joint step between two returned waypoints
+    range_rad: float = 0.0  # RRT-family extension length; 0 keeps OMPL's default (20% of the extent)
+    try_direct: bool = True  # check the straight line to each goal before growing trees
+    verify_factor: int = 4  # re-check the final path at resolution_rad / verify_factor
+    max_verify_retries: int = 2  # re-plans at half the resolution when the dense re-check fails
+
+    def __post_init__(self) -> None:
+        if self.planner not in _PLANNERS:
+            raise PlannerError(f"unknown planner {self.planner!r}; known: {', '.join(_PLANNERS)}")
+        for name in ("max_planning_time_s", "resolution_rad", "interpolate_max_step_rad"):
+            if not getattr(self, name) > 0:
+                raise PlannerError(f"{name} must be > 0")
+        if self.simplify not in ("reduce", "full", "none"):
+            raise PlannerError(f"simplify must be 'reduce', 'full' or 'none', not {self.simplify!r}")
+        if self.max_simplify_time_s < 0 or self.verify_factor < 1 or self.max_verify_retries < 0:
+            raise PlannerError("max_simplify_time_s >= 0, verify_factor >= 1, max_verify_retries >= 0 required")
+
+
+class PlanStatus(StrEnum):
+    """How a planning query ended."""
+
+    SOLVED = "solved"
+    """A path from the start to one of the goals, collision-free at resolution_rad / verify_factor."""
+    TIMEOUT = "timeout"
+    """No exact path within max_planning_time_s (the goals may be unreachable from the start)."""
+    INVALID_START = "invalid_start"
+    """The start configuration is in collision or outside the joint limits."""
+    NO_VALID_GOAL = "no_valid_goal"
+    """No goal was given, or every goal is in collision or outside the joint limits."""
+    UNVERIFIED = "unverified"
+    """Paths were found but each failed the dense re-check, even after re-planning at finer resolution."""
+
+
+@dataclass(frozen=True, slots=True)
+class PlanResult:
+    """Outcome of plan_motion. `path` is empty unless SOLVED; `goal_index` is the goal reached (or -1)."""
+
+    status: PlanStatus
+    path: tuple[np.ndarray, ...]
+    planning_ms: float
+    reason: str
+    checks: int
+    goal_index: int = -1
+
+    @property
+    def ok(self) -> bool:
+        return self.status is PlanStatus.SOLVED
+
+
+@dataclass(frozen=True, slots=True)
+class Trajectory:
+    """Joint waypoints with times (s from the start); between waypoints the motion is linear in joint space."""
+
+    waypoints: tuple[np.ndarray, ...]
+    times_s: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if len(self.waypoints) != len(self.times_s) or not self.waypoints:
+            raise PlannerError("a trajectory needs as many times as waypoints, and at least one")
+        if any(b < a for a, b in zip(self.times_s, self.times_s[1:])):
+            raise PlannerError("trajectory times must not decrease")
+
+    @property
+    def duration_s(self) -> float:
+        return self.times_s[-1] - self.times_s[0]
+
+    def at(self, t_s: float) -> np.ndarray:
+        """Joint vector at time t_s, clamped to the first/last waypoint outside the time range."""
+        times = self.times_s
+        if t_s <= times[0]:
+            return self.waypoints[0].copy()
+        if t_s >= times[-1]:
+            return self.waypoints[-1].copy()
+        k = int(np.searchsorted(times, t_s, side="right")) - 1
+        t0, t1 = times[k], times[k + 1]
+        u = 0.0 if t1 <= t0 else (t_s - t0) / (t1 - t0)
+        return self.waypoints[k] + (self.waypoints[k + 1] - self.waypoints[k]) * u
+
+
+def time_parameterise(path: Sequence[np.ndarray], vmax_rad_s: np.ndarray, speed_factor: float = 1.0) -> Trajectory:
+    """Times at which each waypoint is reached when every segment runs as fast as its slowest joint allows.
+
+    speed_factor scales the velocity limits (0.5 = half speed). Accelerations are not limited: the
+    simulated arm changes velocity at waypoints, which is what the dense interpolation makes harmless.
+    """
+    if not speed_factor > 0:
+        raise PlannerError("speed_factor must be > 0")
+    vmax = np.asarray(vmax_rad_s, dtype=float) * speed_factor
+    wps = tuple(np.array(q, dtype=float) for q in path)
+    times = [0.0]
+    for q0, q1 in zip(wps, wps[1:]):
+        times.append(times[-1] + float(np.max(np.abs(q1 - q0) / vmax)))
+    return Trajectory(wps, tuple(times))
+
+
+def interpolate_path(path: Sequence[np.ndarray], max_step_rad: float) -> tuple[np.ndarray, ...]:
+    """Insert states on each segment so that no joint moves more than max_step_rad between waypoints."""
+    out = [np.array(path[0], dtype=float)]
+    for q0, q1 in zip(path, path[1:]):
+        q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
+        n = max(1, math.ceil(float(np.max(np.abs(q1 - q0))) / max_step_rad - 1e-12))
+        out.extend(q0 + (q1 - q0) * (i / n) for i in range(1, n + 1))
+    return tuple(out)
+
+
+def path_valid(is_valid: Callable[[np.ndarray], bool], path: Sequence[np.ndarray], resolution_rad: float) -> bool:
+    """Every state of every segment, at most resolution_rad apart per joint, is valid (start included)."""
+    return all(is_valid(q) for q in interpolate_path(path, resolution_rad))
+
+
+def plan_motion(
+    is_valid: Callable[[np.ndarray], bool],
+    start: np.ndarray,
+    goals: Sequence[np.ndarray],
+    lower: np.ndarray,
+    upper: np.ndarray,
+    options: PlannerOptions = PlannerOptions(),
+) -> PlanResult:
+    """Plan from `start` to any of `goals` (joint vectors) in the box [lower, upper]."""
+    t_start = time.perf_counter()
+    lower = np.asarray(lower, dtype=float)
+    upper = np.asarray(upper, dtype=float)
+    start = np.asarray(start, dtype=float)
+    dim = lower.shape[0]
+    if upper.shape != (dim,) or start.shape != (dim,):
+        raise PlannerError(f"start {start.shape}, lower {lower.shape} and upper {upper.shape} must all be ({dim},)")
+
+    calls = [0]
+
+    def counted(q: np.ndarray) -> bool:
+        calls[0] += 1
+        return bool(is_valid(q))
+
+    def result(status: PlanStatus, reason: str, path: Sequence[np.ndarray] = (), goal_index: int = -1) -> PlanResult:
+        ms = (time.perf_counter() - t_start) * 1e3
+        if status is not PlanStatus.SOLVED:
+            log.debug("plan_motion: %s: %s", status, reason)
+        return PlanResult(status, tuple(path), ms, reason, calls[0], goal_index)
+
+    def inside(q: np.ndarray) -> bool:
+        return bool(np.all(q >= lower - 1e-9) and np.all(q <= upper + 1e-9))
+
+    if not inside(start):
+        return result(PlanStatus.INVALID_START, f"start {np.round(start, 4).tolist()} is outside the joint limits")
+    start = np.clip(start, lower, upper)
+    if not counted(start):
+        return result(PlanStatus.INVALID_START, "start configuration is in collision")
+    if not goals:
+        return result(PlanStatus.NO_VALID_GOAL, "no goal configurations given")
+
+    valid_goals: list[tuple[int, np.ndarray]] = []
+    outside = colliding = 0
+    for i, g in enumerate(goals):
+        g = np.asarray(g, dtype=float)
+        if g.shape != (dim,):
+            raise PlannerError(f"goal {i} has shape {g.shape}, expected ({dim},)")
+        if not inside(g):
+            outside += 1
+        elif not counted(np.clip(g, lower, upper)):
+            colliding += 1
+        else:
+            valid_goals.append((i, np.clip(g, lower, upper)))
+    if not valid_goals:
+        return result(PlanStatus.NO_VALID_GOAL, f"all {len(goals)} goal(s) invalid: {colliding} in collision, {outside} outside the joint limits")
+
+    fine = options.resolution_rad / options.verify_factor
+    for i, g in valid_goals:
+        if float(np.max(np.abs(g - start))) < 1e-9:
+            return result(PlanStatus.SOLVED, "already at a goal", (start, g), i)
+    if options.try_direct:
+        for i, g in sorted(valid_goals, key=lambda ig: float(np.max(np.abs(ig[1] - start)))):
+            if path_valid(counted, (start, g), fine):
+                return result(PlanStatus.SOLVED, "straight line", interpolate_path((start, g), options.interpolate_max_step_rad), i)
+
+    resolution = options.resolution_rad
+    last_reason = ""
+    for attempt in range(options.max_verify_retries + 1):
+        remaining_s = options.max_planning_time_s - (time.perf_counter() - t_start)
+        if remaining_s <= 0:
+            break
+        raw, reason = _solve_ompl(counted, start, [g for _, g in valid_goals], lower, upper, options, resolution, remaining_s, options.seed + attempt)
+        if raw is None:
+            return result(PlanStatus.TIMEOUT, reason)
+        if path_valid(counted, raw, fine):
+            goal_index = min(valid_goals, key=lambda ig: float(np.max(np.abs(ig[1] - raw[-1]))))[0]
+            path = interpolate_path(raw, options.interpolate_max_step_rad)
+            why = f"{options.planner}, {len(raw)} states after simplification" + (f", re-planned {attempt}x at finer resolution" if attempt else "")
+            return result(PlanStatus.SOLVED, why, path, goal_index)
+        last_reason = f"path failed the re-check at {fine:.4g} rad (planned at {resolution:.4g} rad)"
+        log.info("plan_motion: %s; re-planning at half the resolution", last_reason)
+        resolution /= 2.0
+    if last_reason:
+        return result(PlanStatus.UNVERIFIED, last_reason)
+    return result(PlanStatus.TIMEOUT, f"no time left of {options.max_planning_time_s} s")
+
+
+def _solve_ompl(
+    is_valid: Callable[[np.ndarray], bool],
+    start: np.ndarray,
+    goals: list[np.ndarray],
+    lower: np.ndarray,
+    upper: np.ndarray,
+    options: PlannerOptions,
+    resolution_rad: float,
+    budget_s: float,
+    seed: int,
+) -> tuple[list[np.ndarray] | None, str]:
+    """One OMPL query; every OMPL object is local, so nothing outlives the call."""
+    import ompl.base as ob
+    import ompl.geometric as og
+    import ompl.util as ou
+
+    dim = lower.shape[0]
+    # RNG.setSeed logs an error once random numbers have been drawn, yet still re-seeds the generator that
+    # seeds every RNG created afterwards — which is what makes each call reproducible. Hush that one line.
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    ou.RNG.setSeed(int(seed) % 2_147_483_646 + 1)  # OMPL rejects 0
+    ou.setLogLevel(ou.LogLevel.LOG_WARN)
+
+    space = ob.RealVectorStateSpace(dim)
+    bounds = ob.RealVectorBounds(dim)
+    for i in range(dim):
+        bounds.setLow(i, float(lower[i]))
+        bounds.setHigh(i, float(upper[i]))
+    space.setBounds(bounds)
+    ss = og.SimpleSetup(space)
+    ss.setStateValidityChecker(lambda s: is_valid(np.array(s[0:dim])))
+    si = ss.getSpaceInformation()
+    # OMPL's resolution is a fraction of the space's extent and its motion check counts segments by the
+    # Euclidean distance, so no joint moves more than resolution_rad between two checks.
+    si.setStateValidityCheckingResolution(resolution_rad / space.getMaximumExtent())
+    st = space.allocState()
+    st[0:dim] = [float(v) for v in start]
+    ss.setStartState(st)
+    gs = ob.GoalStates(si)
+    for g in goals:
+        x = space.allocState()
+        x[0:dim] = [float(v) for v in g]
+        gs.addState(x)
+    ss.setGoal(gs)
+    planner = getattr(og, options.planner)(si)
+    if options.range_rad > 0 and hasattr(planner, "setRange"):
+        planner.setRange(options.range_rad)
+    ss.setPlanner(planner)
+    status = ss.solve(budget_s)
+    if not ss.haveExactSolutionPath():
+        ss.clear()
+        return None, f"{options.planner} found no exact path within {budget_s * 1e3:.0f} ms ({status})"
+    solution = ss.getSolutionPath()
+    _simplify(og.PathSimplifier(si), solution, options)
+    path = [np.array(s[0:dim], dtype=float) for s in solution.getStates()]
+    ss.clear()
+    return path, str(status)
+
+
+def _simplify(ps, path, options: PlannerOptions) -> None:
+    # Measured on a 20-box cell (40 random queries): "reduce" costs ~1 ms and shortens paths by ~20%;
+    # OMPL's full simplify() spends its whole budget (and runs at least one full pass when asked to),
+    # tripling the p50 for a few % shorter paths, so it is opt-in.
+    if options.simplify == "reduce":
+        ps.reduceVertices(path)
+    elif options.simplify == "full":
+        ps.simplify(path, options.max_simplify_time_s, False)
