@@ -1,0 +1,1261 @@
+"""One AgentSpeak agent and Jason's reasoning cycle.
+
+``Agent.step()`` runs one cycle: perceive, wake waiting intentions, read one message, handle one
+event (FIFO), run one body formula of one intention (round-robin), clear finished frames.
+Intentions are stacks of frames; failing formulas raise ``-!g`` as Jason does.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import random
+import time
+from collections import deque
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from stations.agentspeak.beliefs import BeliefBase
+from stations.agentspeak.errors import AslError, AslEvalError, Location, UnknownAgent
+from stations.agentspeak.plans import (ADD_ACH, ADD_BEL, ADD_TEST, DEL_ACH, DEL_BEL, DELETION_OF,
+                                       CompiledProgram, Fail, Plan, compile_plan)
+from stations.agentspeak.query import EvaluableError, Pending, all_solutions, first_solution, to_query
+from stations.agentspeak.terms import (ANNOTS_PERCEPT, ANNOTS_SELF, FALSE, SOURCE_PERCEPT, SOURCE_SELF,
+                                       PlanTerm, Struct, Term, Var, atom, source_annots, to_str)
+from stations.agentspeak.transport import Message
+from stations.agentspeak.unify import collect_vars, resolve, resolve_fresh, undo, unify
+
+LOG = logging.getLogger(__name__)
+
+RUNNABLE, SUSPENDED, WAITING, DONE, DROPPED = 0, 1, 2, 3, 4
+NOT_HANDLER = False  # Frame.handles of an ordinary frame
+
+
+class Event:
+    """A triggering event; ``intention`` is None for external events (a new intention)."""
+
+    __slots__ = ("kind", "lit", "intention", "tco", "handles", "cache")
+
+    def __init__(self, kind: str, lit: Struct, intention, handles=NOT_HANDLER) -> None:
+        self.kind = kind
+        self.lit = lit
+        self.intention = intention
+        self.tco = False
+        self.handles = handles
+        self.cache = None
+
+    def __repr__(self) -> str:
+        return self.kind + to_str(self.lit)
+
+
+class Frame:
+    """One plan instance on an intention's stack: plan, bindings, program counter."""
+
+    __slots__ = ("plan", "scope", "pc", "body", "event", "handles", "loops", "act")
+
+    def __init__(self, plan: Plan, scope: dict, event: Struct, handles=NOT_HANDLER) -> None:
+        self.plan = plan
+        self.scope = scope
+        self.pc = 0
+        self.body = plan.body
+        self.event = event
+        self.handles = handles
+        self.loops = None
+        self.act = None
+
+
+class Wait:
+    """Why an intention waits: kind eval|act|timer|event|reply, and what it waits on."""
+
+    __slots__ = ("kind", "future", "deadline", "key", "trigger", "pattern", "answer", "msg_id", "scope")
+
+    def __init__(self, kind: str, future=None, deadline: int | None = None) -> None:
+        self.kind = kind
+        self.future = future
+        self.deadline = deadline
+        self.key = None
+        self.trigger = None
+        self.pattern = None
+        self.answer = None
+        self.msg_id = None
+        self.scope = None
+
+
+class Intention:
+    __slots__ = ("id", "stack", "state", "atomic", "wait", "cache")
+
+    def __init__(self, iid: int) -> None:
+        self.id = iid
+        self.stack: list[Frame] = []
+        self.state = RUNNABLE
+        self.atomic = 0
+        self.wait: Wait | None = None
+        self.cache = None
+
+    def __repr__(self) -> str:
+        return f"<intention {self.id} " + " / ".join(f.plan.name for f in self.stack) + ">"
+
+
+def _is_future(x: Any) -> bool:
+    return hasattr(x, "done") and hasattr(x, "result") and callable(x.done)
+
+
+def _source_of(lit: Struct) -> bool:
+    for a in lit.annots:
+        if type(a) is Struct and a.functor == "source" and len(a.args) == 1:
+            return True
+    return False
+
+
+class Agent:
+    """An AgentSpeak agent. Build it (no I/O), then call ``step()`` from any loop.
+
+    ``out`` receives every ``.print`` line, ``warn`` every warning (intention dropped, ...).
+    ``clock`` returns nanoseconds (for ``.wait``); ``seed`` seeds ``.random``.
+    """
+
+    def __init__(self, name: str, program: CompiledProgram | None = None, *,
+                 transport=None, environment=None, out: Callable[[str], None] | None = None,
+                 warn: Callable[[str], None] | None = None, clock: Callable[[], int] | None = None,
+                 seed: int | str | None = 0, event_loop=None) -> None:
+        from stations.agentspeak.stdlib import INTERNAL_ACTIONS
+        self.name = name
+        self.file = program.file if program is not None else "<none>"
+        self.transport = transport
+        self.environment = environment
+        self.out = out if out is not None else (lambda line: print(line, flush=True))
+        self.warn = warn if warn is not None else (lambda line: LOG.warning("%s", line))
+        self.clock = clock if clock is not None else time.monotonic_ns
+        self.rng = random.Random(f"{seed}:{name}")
+        self.event_loop = event_loop
+        self.internal_actions: dict[str, Callable] = dict(INTERNAL_ACTIONS)
+        self.functions: dict[str, Callable] = {}
+        self.evaluables: dict[tuple, Callable] = {}
+        self.bb = BeliefBase()
+        self.rules: dict[tuple, list] = {}
+        self.plans: dict[tuple, list[Plan]] = {}
+        self.plan_list: list[Plan] = []
+        self.action_rules: dict[tuple, list] = {}
+        self.events: deque[Event] = deque()
+        self.runnable: deque[Intention] = deque()
+        self.intentions: dict[int, Intention] = {}
+        self.mailbox: deque[Message] = deque()
+        self._ids = itertools.count(1)
+        self._msg_ids = itertools.count(1)
+        self._waiting: dict[int, Intention] = {}
+        self._event_waiters: list[Intention] = []
+        self._reply_waiters: dict[str, Intention] = {}
+        self._parked: list[tuple] = []
+        self._atomic: Intention | None = None
+        self._percepts_new: list | None = None
+        self._percepts: dict = {}
+        self._eval_cache = None
+        self.stop_requested = False
+        self.cycles = 0
+        if program is not None:
+            self.load(program)
+
+    # ------------------------------------------------------------------------------------------
+    # building
+    def load(self, program: CompiledProgram) -> None:
+        """Add a compiled program's rules, action-rules, plans, initial beliefs and goals."""
+        for key, rules in program.rules.items():
+            self.rules.setdefault(key, []).extend(rules)
+        for key, rules in program.actions.items():
+            self.action_rules.setdefault(key, []).extend(rules)
+        for p in program.plans:
+            self.add_plan(p)
+        for b in program.beliefs:
+            lit = b if _source_of(b) else Struct(b.functor, b.args, b.annots + ANNOTS_SELF, b.neg)
+            added = self.bb.add(lit, at_end=True)
+            if added is not None:
+                self._bel_event(ADD_BEL, added)
+        for g in program.goals:
+            self.events.append(Event(ADD_ACH, Struct(g.functor, g.args, g.annots + ANNOTS_SELF, g.neg), None))
+
+    def add_plan(self, plan: Plan | str, at_end: bool = True) -> None:
+        """Add a compiled plan, or plans given as text, to the library."""
+        if isinstance(plan, str):
+            from stations.agentspeak.parser import parse_plans
+            for p in parse_plans(plan, f"<{self.name} plan>"):
+                self.add_plan(compile_plan(p, self.internal_actions), at_end)
+            return
+        lst = self.plans.setdefault(plan.key, [])
+        if at_end:
+            lst.append(plan)
+            self.plan_list.append(plan)
+        else:
+            lst.insert(0, plan)
+            self.plan_list.insert(0, plan)
+
+    def remove_plan(self, label: str) -> bool:
+        """Remove the plans labelled ``label``; True when one was removed."""
+        found = False
+        for p in list(self.plan_list):
+            if p.label is not None and p.label.functor == label:
+                self.plan_list.remove(p)
+                self.plans[p.key].remove(p)
+                if not self.plans[p.key]:
+                    del self.plans[p.key]
+                found = True
+        return found
+
+    def register_function(self, name: str, fn: Callable[..., Any]) -> None:
+        """A function of action-rule bodies: ``fn(*args)`` returns literals (or a future of them)."""
+        self.functions[name] = fn
+
+    def register_evaluable(self, name: str, arity: int, fn: Callable[..., Any]) -> None:
+        """Bind predicate ``name/arity`` to ``fn(*args)``: bool, solutions, or a future of those."""
+        self.evaluables[(name, arity)] = fn
+
+    def register_internal_action(self, name: str, fn: Callable) -> None:
+        """``fn(agent, intention, scope, trail, args)`` -> bool or an iterator of solutions."""
+        self.internal_actions[name if name.startswith(".") else "." + name] = fn
+
+    # ------------------------------------------------------------------------------------------
+    # outside world
+    def set_percepts(self, literals: Iterable[Struct | str]) -> None:
+        """Replace the agent's percepts; applied (as +/- percept events) at the next step."""
+        lits = []
+        for lit in literals:
+            if isinstance(lit, str):
+                from stations.agentspeak.parser import parse_term
+                lit = parse_term(lit)
+            lits.append(lit)
+        self._percepts_new = lits
+
+    def deliver(self, message: Message) -> None:
+        """Put an incoming message in the mailbox (transports call this)."""
+        self.mailbox.append(message)
+
+    def achieve(self, goal: Struct | str, source: str = "self") -> None:
+        """Post the external goal ``+!goal`` (a new intention), as a message or a user would."""
+        if isinstance(goal, str):
+            from stations.agentspeak.parser import parse_term
+            goal = parse_term(goal)
+        annots = ANNOTS_SELF if source == "self" else source_annots(source)
+        self.events.append(Event(ADD_ACH, Struct(goal.functor, goal.args, goal.annots + annots, goal.neg), None))
+
+    def add_belief(self, lit: Struct | str, source: str = "self") -> bool:
+        """Add a belief from outside (events follow as for ``+b``); True when it was new."""
+        if isinstance(lit, str):
+            from stations.agentspeak.parser import parse_term
+            lit = parse_term(lit)
+        annots = ANNOTS_SELF if source == "self" else source_annots(source)
+        added = self.bb.add(Struct(lit.functor, lit.args, lit.annots + annots, lit.neg))
+        if added is not None:
+            self._bel_event(ADD_BEL, added)
+            return True
+        return False
+
+    def query(self, formula: Term | str) -> list[dict[str, Term]]:
+        """Every solution of a formula against beliefs and rules, as {variable name: value}."""
+        if isinstance(formula, str):
+            from stations.agentspeak.parser import parse_term
+            formula = parse_term(formula)
+        vs = [v for v in collect_vars(formula, []) if v.name != "_"]
+        q = to_query(formula, self.internal_actions)
+        s: dict = {}
+        out = []
+        for _ in q.solve(self, s, []):
+            out.append({v.name: resolve(v, s) for v in vs})
+        return out
+
+    def beliefs(self) -> list[Struct]:
+        return list(self.bb)
+
+    # ------------------------------------------------------------------------------------------
+    # the reasoning cycle
+    def step(self) -> bool:
+        """One reasoning cycle; True when it did any work."""
+        work = False
+        if self._percepts_new is not None:
+            self._perceive()
+            work = True
+        if self._waiting or self._parked:
+            if self._poll_waiting():
+                work = True
+        if self.mailbox and self._atomic is None:
+            self._handle_message(self.mailbox.popleft())
+            work = True
+        if self.events:
+            if self._atomic is None:
+                self._handle_event(self.events.popleft())
+                work = True
+            else:
+                ev = self._atomic_event()
+                if ev is not None:
+                    self._handle_event(ev)
+                    work = True
+        a = self._atomic
+        if a is not None:
+            if a.state == RUNNABLE:
+                self._execute(a)
+                work = True
+        else:
+            runnable = self.runnable
+            while runnable:
+                it = runnable.popleft()
+                if it.state == RUNNABLE:
+                    self._execute(it)
+                    work = True
+                    break
+        if work:
+            self.cycles += 1
+        return work
+
+    run_cycle = step
+
+    def run(self, max_cycles: int | None = None) -> int:
+        """Step until idle (or ``max_cycles``); returns the number of cycles run."""
+        n = 0
+        while max_cycles is None or n < max_cycles:
+            if not self.step():
+                if self._waiting or self._parked:
+                    d = self.next_deadline()
+                    if d is not None:
+                        delay = (d - self.clock()) / 1e9
+                        if delay > 0:
+                            time.sleep(min(delay, 0.05))
+                    else:
+                        time.sleep(0.0005)
+                    continue
+                break
+            n += 1
+        return n
+
+    def is_idle(self) -> bool:
+        """Nothing to do now and nothing will happen without a message, percept or timer."""
+        if self.events or self.mailbox or self._percepts_new is not None or self._parked:
+            return False
+        if self._waiting:
+            return False
+        if self._atomic is not None:
+            return self._atomic.state != RUNNABLE and not self._waiting
+        for it in self.runnable:
+            if it.state == RUNNABLE:
+                return False
+        return True
+
+    def next_deadline(self) -> int | None:
+        """The earliest timer (ns on ``clock``) an intention waits for, if any."""
+        best = None
+        for it in self._waiting.values():
+            w = it.wait
+            if w is not None and w.deadline is not None and w.future is None:
+                if best is None or w.deadline < best:
+                    best = w.deadline
+        return best
+
+    def has_pending_futures(self) -> bool:
+        return bool(self._parked) or any(it.wait is not None and it.wait.future is not None
+                                         for it in self._waiting.values())
+
+    # ------------------------------------------------------------------------------------------
+    def _atomic_event(self) -> Event | None:
+        a = self._atomic
+        for i, ev in enumerate(self.events):
+            if ev.intention is a:
+                del self.events[i]
+                return ev
+        return None
+
+    def _perceive(self) -> None:
+        new = self._percepts_new
+        self._percepts_new = None
+        cur = self._percepts
+        nd: dict = {}
+        for lit in new:
+            if lit.annots:
+                lit = lit.without_annots()
+            nd[(lit.functor, lit.args, lit.neg)] = lit
+        for k, lit in cur.items():
+            if k not in nd:
+                removed = self.bb.remove_exact(lit, ANNOTS_PERCEPT)
+                if removed is not None:
+                    self._bel_event(DEL_BEL, removed)
+        for k, lit in nd.items():
+            if k not in cur:
+                added = self.bb.add(Struct(lit.functor, lit.args, ANNOTS_PERCEPT, lit.neg))
+                if added is not None:
+                    self._bel_event(ADD_BEL, added)
+        self._percepts = nd
+
+    def _bel_event(self, kind: str, lit: Struct) -> None:
+        # Like Jason, an event nothing could handle is not queued.
+        if (kind, lit.functor, len(lit.args), lit.neg) in self.plans:
+            self.events.append(Event(kind, lit, None))
+        if self._event_waiters:
+            self._check_event_waiters(kind, lit)
+
+    def _check_event_waiters(self, kind: str, lit: Struct) -> None:
+        for it in list(self._event_waiters):
+            w = it.wait
+            if w is None or w.trigger != kind:
+                continue
+            s = w.scope
+            mark_trail: list = []
+            if unify(w.pattern, lit, s, mark_trail):
+                self._event_waiters.remove(it)
+                self._waiting.pop(it.id, None)
+                it.wait = None
+                self._make_runnable(it)
+            else:
+                undo(s, mark_trail, 0)
+
+    def _make_runnable(self, it: Intention) -> None:
+        it.state = RUNNABLE
+        if it is not self._atomic:
+            self.runnable.append(it)
+
+    def _new_intention(self) -> Intention:
+        it = Intention(next(self._ids))
+        self.intentions[it.id] = it
+        return it
+
+    # -- events -> plans -----------------------------------------------------------------------
+    def _handle_event(self, ev: Event) -> None:
+        it = ev.intention
+        if it is not None and it.state >= DONE:
+            return
+        lit = ev.lit
+        plans = self.plans.get((ev.kind, lit.functor, len(lit.args), lit.neg))
+        if not plans:
+            if ev.kind == ADD_ACH or ev.kind == ADD_TEST:
+                self._fail_event(ev, "no_relevant", f"no relevant plan for {ev.kind}{to_str(lit)}")
+            return
+        self._eval_cache = ev.cache
+        chosen = None
+        try:
+            for plan in plans:
+                s: dict = {}
+                ok = True
+                for x, y in zip(plan.head.args, lit.args):
+                    if type(x) is Var and x not in s:
+                        s[x] = y
+                    elif not unify(x, y, s, None):
+                        ok = False
+                        break
+                if not ok:
+                    continue
+                if plan.head_annots:
+                    from stations.agentspeak.unify import unify_annots
+                    if not unify_annots(plan.head_annots, lit.annots, s, None):
+                        continue
+                ctx = plan.context
+                if ctx is None:
+                    chosen = plan
+                    break
+                try:
+                    for _ in ctx.solve(self, s, []):
+                        chosen = plan
+                        break
+                except (EvaluableError, AslEvalError) as exc:
+                    self.warn(f"[{self.name}] context of {plan.name} ({plan.loc.file}:{plan.loc.line}) "
+                              f"not evaluated: {exc}")
+                    continue
+                if chosen is not None:
+                    break
+        except Pending as p:
+            self._eval_cache = None
+            if ev.cache is None:
+                ev.cache = {}
+            self._parked.append((p.future, p.key, ev))
+            return
+        self._eval_cache = None
+        if chosen is None:
+            self._fail_event(ev, "no_applicable", f"no applicable plan for {ev.kind}{to_str(lit)}")
+            return
+        if it is None:
+            it = self._new_intention()
+            fr = Frame(chosen, s, lit, ev.handles)
+            it.stack.append(fr)
+        elif ev.tco:
+            fr = it.stack[-1]
+            if fr.plan.atomic:
+                self._atomic_dec(it)
+            fr.plan = chosen
+            fr.scope = s
+            fr.pc = 0
+            fr.body = chosen.body
+            fr.event = lit
+        else:
+            fr = Frame(chosen, s, lit, ev.handles)
+            it.stack.append(fr)
+        if chosen.atomic:
+            it.atomic += 1
+            self._atomic = it
+        self._make_runnable(it)
+
+    def _fail_event(self, ev: Event, error: str, msg: str) -> None:
+        it = ev.intention
+        op = None
+        if it is not None and it.stack:
+            top = it.stack[-1]
+            if top.pc < len(top.body):
+                op = top.body[top.pc]
+        if ev.kind == DEL_ACH or ev.kind == DEL_BEL:
+            # a failure handler (or -b plan) that cannot run
+            if it is not None:
+                self._drop(it, f"{msg}")
+            return
+        self._fail(it, Fail(error, msg, op, goal_event=ev))
+
+    # -- executing one formula -----------------------------------------------------------------
+    def _execute(self, it: Intention) -> None:
+        stack = it.stack
+        fr = stack[-1]
+        body = fr.body
+        if fr.pc < len(body):
+            op = body[fr.pc]
+            if it.cache is not None:
+                self._eval_cache = it.cache
+            try:
+                op.run(self, it, fr)
+            except Pending as p:
+                self._eval_cache = None
+                if it.cache is None:
+                    it.cache = {}
+                w = Wait("eval", p.future)
+                w.key = p.key
+                self._wait(it, w)
+                return
+            except Fail as f:
+                self._eval_cache = None
+                it.cache = None
+                if f.op is None:
+                    f.op = op
+                fr.act = None
+                self._fail(it, f)
+                return
+            except (EvaluableError, AslEvalError, UnknownAgent) as exc:
+                self._eval_cache = None
+                it.cache = None
+                fr.act = None
+                err = "action_failed" if type(op).__name__ == "ActionOp" else "ia_failed"
+                self._fail(it, Fail(err, str(exc), op))
+                return
+            except AslError as exc:
+                self._eval_cache = None
+                it.cache = None
+                fr.act = None
+                self._fail(it, Fail("ia_failed", str(exc), op))
+                return
+            if it.cache is not None:
+                it.cache = None
+                self._eval_cache = None
+            if it.state != RUNNABLE:
+                return
+            if not stack:
+                self._finish(it)
+                return
+        while stack[-1].pc >= len(stack[-1].body):
+            self._pop_frame(it)
+            if not stack:
+                self._finish(it)
+                return
+        if it is not self._atomic:
+            self.runnable.append(it)
+
+    def _pop_frame(self, it: Intention) -> None:
+        stack = it.stack
+        fr = stack.pop()
+        if fr.plan.atomic:
+            self._atomic_dec(it)
+        h = fr.handles
+        if h is not NOT_HANDLER:
+            if h is not None:
+                while stack:
+                    f2 = stack.pop()
+                    if f2.plan.atomic:
+                        self._atomic_dec(it)
+                    if f2 is h:
+                        break
+            if stack:
+                stack[-1].pc += 1
+            return
+        if stack:
+            caller = stack[-1]
+            ev = fr.event
+            if not ev.ground:
+                k = fr.plan.kind
+                if k == ADD_ACH or k == ADD_TEST:
+                    ans = resolve(fr.plan.head, fr.scope)
+                    cs = caller.scope
+                    for x, y in zip(ev.args, ans.args):
+                        unify(x, y, cs, None)
+            caller.pc += 1
+
+    def _atomic_dec(self, it: Intention) -> None:
+        it.atomic -= 1
+        if it.atomic <= 0:
+            it.atomic = 0
+            if self._atomic is it:
+                self._atomic = None
+
+    def _finish(self, it: Intention) -> None:
+        it.state = DONE
+        self.intentions.pop(it.id, None)
+        if self._atomic is it:
+            self._atomic = None
+
+    def _wait(self, it: Intention, w: Wait) -> None:
+        it.state = WAITING
+        it.wait = w
+        self._waiting[it.id] = it
+
+    def _cancel_wait(self, it: Intention) -> None:
+        w = it.wait
+        if w is None:
+            return
+        it.wait = None
+        self._waiting.pop(it.id, None)
+        if it in self._event_waiters:
+            self._event_waiters.remove(it)
+        if w.msg_id is not None:
+            self._reply_waiters.pop(w.msg_id, None)
+
+    def _poll_waiting(self) -> bool:
+        did = False
+        if self._parked:
+            still = []
+            for fut, key, ev in self._parked:
+                if fut.done():
+                    ev.cache[key] = _result_or_error(fut)
+                    self.events.appendleft(ev)
+                    did = True
+                else:
+                    still.append((fut, key, ev))
+            self._parked = still
+        if not self._waiting:
+            return did
+        now = None
+        ready = []
+        for it in self._waiting.values():
+            w = it.wait
+            fut = w.future
+            if fut is not None:
+                if fut.done():
+                    ready.append(it)
+            elif w.deadline is not None:
+                if now is None:
+                    now = self.clock()
+                if now >= w.deadline:
+                    ready.append(it)
+        for it in ready:
+            self._complete_wait(it)
+        return did or bool(ready)
+
+    def _complete_wait(self, it: Intention) -> None:
+        w = it.wait
+        self._cancel_wait(it)
+        k = w.kind
+        if k == "eval":
+            if it.cache is None:
+                it.cache = {}
+            it.cache[w.key] = _result_or_error(w.future)
+            self._make_runnable(it)
+        elif k == "act" or k == "timer":
+            self._make_runnable(it)
+        elif k == "event":
+            self._make_runnable(it)
+            it.state = RUNNABLE
+            if it is not self._atomic:
+                # it was appended by _make_runnable; fail it instead of running on
+                try:
+                    self.runnable.remove(it)
+                except ValueError:
+                    pass
+            self._fail(it, Fail("wait_timeout", "timeout in .wait", None))
+        elif k == "reply":
+            unify(w.answer, atom("timeout"), w.scope, None)
+            self._make_runnable(it)
+
+    # -- failure ---------------------------------------------------------------------------------
+    def _error_annots(self, f: Fail) -> tuple:
+        op = f.op
+        loc: Location | None = op.loc if op is not None else None
+        annots = [Struct("error", (atom(f.error),)), Struct("error_msg", (f.message,))]
+        if op is not None and op.term is not None:
+            annots.append(Struct("code", (op.term,)))
+        if loc is not None:
+            annots.append(Struct("code_src", (loc.file,)))
+            annots.append(Struct("code_line", (loc.line,)))
+        if f.annots:
+            user = list(f.annots)
+            if any(type(a) is Struct and a.functor == "error" for a in user):
+                annots = [a for a in annots if a.functor != "error"]
+            annots.extend(user)
+        return tuple(annots)
+
+    def _fail(self, it: Intention | None, f: Fail) -> None:
+        """Jason's goal-failure handling for a failed formula of ``it``."""
+        ge = f.goal_event
+        if ge is not None and ge.kind == ADD_ACH:
+            lit = ge.lit
+            if (DEL_ACH, lit.functor, len(lit.args), lit.neg) in self.plans:
+                fl = Struct(lit.functor, lit.args, lit.annots + self._error_annots(f), lit.neg)
+                self.events.append(Event(DEL_ACH, fl, it, handles=None))
+                if it is not None:
+                    it.state = SUSPENDED
+                return
+        if it is None:
+            self.warn(self._failure_text(f, None))
+            return
+        stack = it.stack
+        for i in range(len(stack) - 1, -1, -1):
+            fr = stack[i]
+            k = fr.plan.kind
+            lit = fr.event
+            if (DELETION_OF[k], lit.functor, len(lit.args), lit.neg) in self.plans:
+                if k == ADD_ACH:
+                    fl = Struct(lit.functor, lit.args, lit.annots + self._error_annots(f), lit.neg)
+                    self.events.append(Event(DEL_ACH, fl, it, handles=fr))
+                    it.state = SUSPENDED
+                    return
+                break
+        self._drop(it, self._failure_text(f, it))
+
+    def _failure_text(self, f: Fail, it: Intention | None) -> str:
+        op = f.op
+        where = ""
+        if op is not None and op.loc is not None:
+            where = f" at {op.loc.file}:{op.loc.line}"
+        plan = ""
+        if it is not None and it.stack:
+            plan = f" in plan {it.stack[-1].plan.name}"
+        goal = ""
+        if it is not None:
+            for fr in reversed(it.stack):
+                if fr.plan.kind == ADD_ACH:
+                    goal = f"goal !{to_str(fr.event.without_annots())} failed: "
+                    break
+        if f.goal_event is not None and f.goal_event.kind == ADD_ACH:
+            goal = f"goal !{to_str(f.goal_event.lit.without_annots())} failed: "
+        tail = f"; intention {it.id} dropped" if it is not None else ""
+        return f"[{self.name}] {goal}{f.message} ({f.error}){plan}{where}{tail}"
+
+    def _drop(self, it: Intention, why: str | None) -> None:
+        if why:
+            self.warn(why)
+        self._drop_quiet(it)
+
+    def _drop_quiet(self, it: Intention) -> None:
+        self._cancel_wait(it)
+        it.state = DROPPED
+        self.intentions.pop(it.id, None)
+        if self._atomic is it:
+            self._atomic = None
+        it.atomic = 0
+
+    # -- body formulas ---------------------------------------------------------------------------
+    def _goal_literal(self, term: Term, s: dict, op) -> Struct:
+        t = term
+        if type(t) is Var:
+            t = resolve(t, s)
+            if type(t) is not Struct:
+                raise Fail("ia_failed", f"{to_str(t)} is not a goal", op)
+        if t.ground:
+            if t.annots:
+                return t if _source_of(t) else Struct(t.functor, t.args, t.annots + ANNOTS_SELF, t.neg)
+            return Struct(t.functor, t.args, ANNOTS_SELF, t.neg, True)
+        args = t.args
+        if len(args) == 1:
+            nargs = (resolve_fresh(args[0], s),)
+        else:
+            nargs = tuple([resolve_fresh(a, s) for a in args])
+        annots = t.annots
+        if annots:
+            annots = tuple([resolve_fresh(a, s) for a in annots])
+            if not _source_of(Struct("x", (), annots)):
+                annots = annots + ANNOTS_SELF
+        else:
+            annots = ANNOTS_SELF
+        return Struct(t.functor, nargs, annots, t.neg)
+
+    def _achieve(self, it: Intention, fr: Frame, op) -> None:
+        lit = self._goal_literal(op.term, fr.scope, op)
+        ev = Event(ADD_ACH, lit, it)
+        if op.last and fr.handles is NOT_HANDLER and fr.loops is None and fr.plan.kind == ADD_ACH:
+            head = fr.plan.head
+            if head.functor == lit.functor and len(head.args) == len(lit.args):
+                fe = fr.event
+                if fe.ground or not any(v in fr.scope for v in collect_vars(fe, [])):
+                    ev.tco = True
+        it.state = SUSPENDED
+        self.events.append(ev)
+        if self._event_waiters:
+            self._check_event_waiters(ADD_ACH, lit)
+
+    def _achieve_new(self, fr: Frame, op) -> None:
+        lit = self._goal_literal(op.term, fr.scope, op)
+        self.events.append(Event(ADD_ACH, lit, None))
+        if self._event_waiters:
+            self._check_event_waiters(ADD_ACH, lit)
+
+    def _test(self, it: Intention, fr: Frame, op) -> None:
+        q = op.query
+        if q is None:
+            t = resolve(op.term, fr.scope)
+            if type(t) is not Struct:
+                raise Fail("test_goal_failed", f"{to_str(t)} is not a literal", op)
+            q = to_query(t, self.internal_actions)
+        for _ in q.solve(self, fr.scope, []):
+            fr.pc += 1
+            return
+        t = resolve(op.term, fr.scope)
+        if type(t) is Struct and (ADD_TEST, t.functor, len(t.args), t.neg) in self.plans:
+            lit = self._goal_literal(t, fr.scope, op)
+            it.state = SUSPENDED
+            self.events.append(Event(ADD_TEST, lit, it))
+            return
+        raise Fail("test_goal_failed", f"test goal ?{to_str(t)} failed", op)
+
+    def _bel_literal(self, term: Term, s: dict) -> Struct:
+        t = term
+        if type(t) is Var:
+            t = resolve(t, s)
+            if type(t) is not Struct:
+                raise Fail("ia_failed", f"{to_str(t)} is not a belief")
+        elif not t.ground:
+            args = t.args
+            if len(args) == 1:
+                a = args[0]
+                ta = type(a)
+                if ta is Var:
+                    a = s.get(a, a)
+                    if type(a) is not int:
+                        a = resolve(a, s)
+                else:
+                    a = resolve(a, s)
+                t = Struct(t.functor, (a,), tuple([resolve(x, s) for x in t.annots]) if t.annots else (), t.neg)
+            else:
+                t = resolve(t, s)
+        if not t.annots:
+            return Struct(t.functor, t.args, ANNOTS_SELF, t.neg)
+        if _source_of(t):
+            return t
+        return Struct(t.functor, t.args, t.annots + ANNOTS_SELF, t.neg)
+
+    def _add_bel_op(self, fr: Frame, term: Term, at_end: bool) -> None:
+        lit = self._bel_literal(term, fr.scope)
+        added = self.bb.add(lit, at_end)
+        if added is not None:
+            self._bel_event(ADD_BEL, added)
+
+    def _del_bel_op(self, fr: Frame, term: Term) -> None:
+        s = fr.scope
+        t = resolve(term, s) if type(term) is not Struct or not term.ground else term
+        if type(t) is not Struct:
+            raise Fail("ia_failed", f"{to_str(t)} is not a belief")
+        remove = t.annots if t.annots else ANNOTS_SELF
+        key = (t.functor, len(t.args), t.neg)
+        if t.ground:
+            b = self.bb.get_ground(key, t.args)
+        else:
+            b = None
+            for cand in self.bb.candidates(key, t.args[0] if t.args else None):
+                trail: list = []
+                ok = True
+                for x, y in zip(t.args, cand.args):
+                    if not unify(x, y, s, trail):
+                        ok = False
+                        break
+                if ok:
+                    b = cand
+                    break
+                undo(s, trail, 0)
+        if b is None:
+            return
+        if t.annots:
+            remove = tuple(resolve(a, s) for a in t.annots)
+        removed = self.bb.remove_exact(b, remove)
+        if removed is not None:
+            self._bel_event(DEL_BEL, removed)
+
+    def _upd_bel_op(self, fr: Frame, term: Term) -> None:
+        lit = self._bel_literal(term, fr.scope)
+        key = (lit.functor, len(lit.args), lit.neg)
+        for cand in self.bb.candidates(key):
+            if SOURCE_SELF in cand.annots:
+                removed = self.bb.remove_exact(cand, ANNOTS_SELF)
+                if removed is not None:
+                    self._bel_event(DEL_BEL, removed)
+                break
+        added = self.bb.add(lit)
+        if added is not None:
+            self._bel_event(ADD_BEL, added)
+
+    # -- actions ---------------------------------------------------------------------------------
+    def _action(self, it: Intention, fr: Frame, op) -> None:
+        st = fr.act
+        if st is not None and st[0] == "env":
+            fut = st[1]
+            fr.act = None
+            try:
+                r = fut.result()
+            except Exception as exc:  # noqa: BLE001 - environment code
+                raise Fail("action_failed", f"action {to_str(st[2])} failed: {type(exc).__name__}: {exc}", op) from exc
+            if r is False:
+                raise Fail("action_failed", f"action {to_str(st[2])} failed", op)
+            fr.pc += 1
+            return
+        if st is not None:
+            self._run_action_rule(it, fr, op, None)
+            return
+        lit = resolve(op.term, fr.scope)
+        if type(lit) is not Struct:
+            raise Fail("action_failed", f"{to_str(lit)} is not an action", op)
+        rules = self.action_rules.get((lit.functor, len(lit.args)))
+        if rules:
+            self._run_action_rule(it, fr, op, lit)
+            return
+        env = self.environment
+        if env is None:
+            raise Fail("action_failed", f"no environment to execute action {to_str(lit)}", op)
+        try:
+            r = env.execute(self.name, lit)
+        except Exception as exc:  # noqa: BLE001
+            raise Fail("action_failed", f"action {to_str(lit)} raised {type(exc).__name__}: {exc}", op) from exc
+        if _is_future(r):
+            if r.done():
+                try:
+                    r = r.result()
+                except Exception as exc:  # noqa: BLE001
+                    raise Fail("action_failed", f"action {to_str(lit)} failed: {exc}", op) from exc
+            else:
+                fr.act = ("env", r, lit)
+                self._wait(it, Wait("act", r))
+                return
+        if r is False:
+            raise Fail("action_failed", f"action {to_str(lit)} failed", op)
+        fr.pc += 1
+
+    def _run_action_rule(self, it: Intention, fr: Frame, op, lit: Struct | None) -> None:
+        st = fr.act
+        if st is None:
+            rules = self.action_rules[(lit.functor, len(lit.args))]
+            chosen = None
+            for rule in rules:
+                s: dict = {}
+                trail: list = []
+                if not all(unify(x, y, s, trail) for x, y in zip(rule.head.args, lit.args)):
+                    continue
+                pre = rule.precondition
+                try:
+                    if pre is None or first_solution(pre, self, s, trail):
+                        chosen = rule
+                        break
+                except (EvaluableError, AslEvalError) as exc:
+                    raise Fail("action_failed", f"precondition of action {lit.functor}/{len(lit.args)} "
+                               f"({rule.loc.file}:{rule.loc.line}) could not be evaluated: {exc}", op) from exc
+            if chosen is None:
+                raise Fail("action_failed", f"precondition of action {to_str(lit)} does not hold", op)
+            st = fr.act = [chosen, s, 0, None, lit]
+        rule, s, i, fut, lit = st
+        name = f"{lit.functor}/{len(lit.args)}"
+        if fut is not None:
+            st[3] = None
+            try:
+                res = fut.result()
+            except Exception as exc:  # noqa: BLE001
+                fr.act = None
+                fn = rule.steps[i][1].functor
+                raise Fail("action_failed", f"function {fn} of action {name} failed: "
+                           f"{type(exc).__name__}: {exc}", op) from exc
+            self._apply_effects(res, rule, i, op)
+            i += 1
+        steps = rule.steps
+        while i < len(steps):
+            kind, term, loc = steps[i]
+            if kind == "+":
+                self._apply_effects((resolve(term, s),), rule, i, op)
+                i += 1
+                continue
+            if kind == "-":
+                t = resolve(term, s)
+                self._apply_effects((Struct(t.functor, t.args, (), True),), rule, i, op)
+                i += 1
+                continue
+            t = resolve(term, s)
+            fn = self.functions.get(t.functor)
+            if fn is None:
+                fr.act = None
+                raise Fail("action_failed", f"unknown function {t.functor} in action {name} "
+                           f"({loc.file}:{loc.line})", op)
+            try:
+                res = fn(*t.args)
+            except Exception as exc:  # noqa: BLE001 - user code; reported with agent, action, line
+                fr.act = None
+                raise Fail("action_failed", f"function {t.functor} of action {name} raised "
+                           f"{type(exc).__name__}: {exc} ({loc.file}:{loc.line})", op) from exc
+            if _is_future(res):
+                if not res.done():
+                    st[2] = i
+                    st[3] = res
+                    self._wait(it, Wait("act", res))
+                    return
+                try:
+                    res = res.result()
+                except Exception as exc:  # noqa: BLE001
+                    fr.act = None
+                    raise Fail("action_failed", f"function {t.functor} of action {name} failed: "
+                               f"{type(exc).__name__}: {exc} ({loc.file}:{loc.line})", op) from exc
+            self._apply_effects(res, rule, i, op)
+            i += 1
+        fr.act = None
+        fr.pc += 1
+
+    def _apply_effects(self, res, rule, i, op) -> None:
+        """STRIPS-style: positive literals are added (source(self)), negated ones removed."""
+        if res is None or res is True:
+            return
+        if isinstance(res, (Struct, str)):
+            res = (res,)
+        for lit in res:
+            if isinstance(lit, str):
+                from stations.agentspeak.parser import parse_term
+                lit = parse_term(lit)
+            if type(lit) is not Struct:
+                raise Fail("action_failed", f"function returned {to_str(lit)}, not a literal", op)
+            if lit.neg:
+                pos = Struct(lit.functor, lit.args, (), False)
+                key = pos.key
+                if pos.ground:
+                    b = self.bb.get_ground(key, pos.args)
+                    cands = [b] if b is not None else []
+                else:
+                    cands = []
+                    for c in self.bb.candidates(key):
+                        if unify(pos, c.without_annots(), {}, None):
+                            cands.append(c)
+                for b in cands:
+                    removed = self.bb.remove_exact(b, None)
+                    if removed is not None:
+                        self._bel_event(DEL_BEL, removed)
+            else:
+                if not _source_of(lit):
+                    lit = Struct(lit.functor, lit.args, lit.annots + ANNOTS_SELF, lit.neg)
+                added = self.bb.add(lit)
+                if added is not None:
+                    self._bel_event(ADD_BEL, added)
+
+    # -- messages --------------------------------------------------------------------------------
+    def next_msg_id(self) -> str:
+        return f"{self.name}.{next(self._msg_ids)}"
+
+    def send(self, message: Message) -> None:
+        if self.transport is None:
+            raise UnknownAgent(message.receiver)
+        self.transport.send(message)
+
+    def _handle_message(self, m: Message) -> None:
+        if m.in_reply_to is not None:
+            it = self._reply_waiters.pop(m.in_reply_to, None)
+            if it is not None:
+                w = it.wait
+                self._cancel_wait(it)
+                content = m.content
+                unify(w.answer, content, w.scope, None)
+                self._make_runnable(it)
+                return
+        perf = m.performative
+        src = source_annots(m.sender)
+        content = m.content
+        if perf == "tell":
+            items = content if type(content) is tuple else (content,)
+            for c in items:
+                if type(c) is Struct and c is not FALSE and not (c.functor == "false" and not c.args):
+                    added = self.bb.add(Struct(c.functor, c.args, c.annots + src, c.neg))
+                    if added is not None:
+                        self._bel_event(ADD_BEL, added)
+        elif perf == "untell":
+            items = content if type(content) is tuple else (content,)
+            for c in items:
+                if type(c) is not Struct:
+                    continue
+                key = c.key
+                targets = []
+                if c.ground:
+                    b = self.bb.get_ground(key, c.args)
+                    if b is not None:
+                        targets.append(b)
+                else:
+                    for b in self.bb.candidates(key):
+                        if unify(c.without_annots(), b.without_annots(), {}, None):
+                            targets.append(b)
+                            break
+                for b in targets:
+                    removed = self.bb.remove_exact(b, src)
+                    if removed is not None:
+                        self._bel_event(DEL_BEL, removed)
+        elif perf == "achieve":
+            if type(content) is Struct:
+                self.events.append(Event(ADD_ACH, Struct(content.functor, content.args,
+                                                          content.annots + src, content.neg), None))
+        elif perf == "unachieve":
+            if type(content) is Struct:
+                self.drop_desire(content)
+        elif perf in ("askOne", "askAll"):
+            try:
+                q = to_query(content, self.internal_actions)
+                if perf == "askOne":
+                    s: dict = {}
+                    ans = resolve(content, s) if first_solution(q, self, s, []) else FALSE
+                else:
+                    ans = tuple(all_solutions(q, self, {}, content))
+            except (Pending, AslError) as exc:
+                self.warn(f"[{self.name}] could not answer {perf} {to_str(content)} from {m.sender}: {exc}")
+                ans = FALSE if perf == "askOne" else ()
+            try:
+                self.send(Message("tell", self.name, m.sender, ans, self.next_msg_id(), m.msg_id))
+            except UnknownAgent:
+                self.warn(f"[{self.name}] cannot answer unknown agent '{m.sender}'")
+        elif perf == "tellHow":
+            try:
+                if type(content) is PlanTerm:
+                    self.add_plan(compile_plan(content.plan, self.internal_actions))
+                elif type(content) is str:
+                    self.add_plan(content)
+                elif type(content) is tuple:
+                    for c in content:
+                        self.add_plan(c if type(c) is str else c.text[1:-1] + ".")
+            except AslError as exc:
+                self.warn(f"[{self.name}] bad tellHow from {m.sender}: {exc}")
+        elif perf == "untellHow":
+            label = content.functor if type(content) is Struct else str(content).lstrip("@")
+            self.remove_plan(label)
+        elif perf == "askHow":
+            texts = []
+            if type(content) is PlanTerm:
+                trig = content.plan.trigger
+                from stations.agentspeak.plans import TRIGGER_KIND
+                kind = TRIGGER_KIND[(trig.op, trig.type)]
+                for p in self.plan_list:
+                    if p.kind == kind and unify(trig.literal, p.head, {}, None):
+                        texts.append(p.text)
+            try:
+                self.send(Message("tell", self.name, m.sender, tuple(texts), self.next_msg_id(), m.msg_id))
+            except UnknownAgent:
+                pass
+        else:
+            self.warn(f"[{self.name}] unknown performative {perf} from {m.sender}")
+
+    # -- goals and intentions (for the internal actions) ----------------------------------------
+    def _frames_for(self, goal: Struct):
+        """(intention, index) of frames whose goal +!g unifies with ``goal``, bottom first."""
+        out = []
+        for it in list(self.intentions.values()):
+            if it.state >= DONE:
+                continue
+            for i, fr in enumerate(it.stack):
+                if fr.plan.kind == ADD_ACH and fr.handles is NOT_HANDLER and \
+                        unify(goal, fr.event, {}, None):
+                    out.append((it, i))
+                    break
+        return out
+
+    def intends(self, goal: Struct) -> bool:
+        return bool(self._frames_for(goal))
+
+    def desires(self, goal: Struct) -> bool:
+        if self.intends(goal):
+            return True
+        return any(ev.kind == ADD_ACH and unify(goal, ev.lit, {}, None) for ev in self.events)
+
+    def _remove_events_of(self, it: Intention) -> None:
+        if any(ev.intention is it for ev in self.events):
+            self.events = deque(ev for ev in self.events if ev.intention is not it)
+        self._parked = [p for p in self._parked if p[2].intention is not it]
+
+    def drop_intention(self, goal: Struct | None, current: Intention | None = None) -> None:
+        if goal is None:
+            if current is not None:
+                self._remove_events_of(current)
+                self._drop_quiet(current)
+            return
+        for it, _ in self._frames_for(goal):
+            self._remove_events_of(it)
+            self._drop_quiet(it)
+
+    def drop_desire(self, goal: Struct) -> None:
+        keep = deque()
+        for ev in self.events:
+            if ev.kind == ADD_ACH and unify(goal, ev.lit, {}, None):
+                if ev.intention is not None:
+                    self._drop_quiet(ev.intention)
+                continue
+            keep.append(ev)
+        self.events = keep
+        self.drop_intention(goal)
+
+    def succeed_goal(self, goal: Struct) -> None:
+        for it, i in self._frames_for(goal):
+            self._remove_events_of(it)
+            self._cancel_wait(it)
+            stack = it.stack
+            while len(stack) > i:
+                f2 = stack.pop()
+                if f2.plan.atomic:
+                    self._atomic_dec(it)
+            if not stack:
+                self._finish(it)
+                continue
+            stack[-1].pc += 1
+            if it.state != RUNNABLE:
+                self._make_runnable(it)
+        # goals still in the event queue
+        keep = deque()
+        for ev in self.events:
+            if ev.kind == ADD_ACH and unify(goal, ev.lit, {}, None):
+                it = ev.intention
+                if it is not None and it.stack:
+                    it.stack[-1].pc += 1
+                    self._make_runnable(it)
+                continue
+            keep.append(ev)
+        self.events = keep
+
+    def fail_goal(self, goal: Struct) -> None:
+        for it, i in self._frames_for(goal):
+            self._remove_events_of(it)
+            self._cancel_wait(it)
+            fr = it.stack[i]
+            lit = fr.event
+            was_runnable = it.state == RUNNABLE
+            if (DEL_ACH, lit.functor, len(lit.args), lit.neg) in self.plans:
+                annots = (Struct("error", (atom("ia_failed"),)),
+                          Struct("error_msg", (f"goal {to_str(lit.without_annots())} failed by .fail_goal",)))
+                self.events.append(Event(DEL_ACH, Struct(lit.functor, lit.args, lit.annots + annots, lit.neg),
+                                         it, handles=fr))
+                it.state = SUSPENDED
+                if was_runnable:
+                    try:
+                        self.runnable.remove(it)
+                    except ValueError:
+                        pass
+            else:
+                self._drop(it, f"[{self.name}] goal !{to_str(lit.without_annots())} failed by .fail_goal; "
+                               f"intention {it.id} dropped")
+
+
+def _result_or_error(fut):
+    try:
+        return fut.result()
+    except Exception as exc:  # noqa: BLE001 - reported where the result is used
+        return _FutureError(exc)
+
+
+class _FutureError:
+    """A failed evaluable future, kept in the evaluation cache so the re-evaluation reports it."""
+
+    __slots__ = ("exc",)
+
+    def __init__(self, exc: BaseException) -> None:
+        self.exc = exc
+
+    def done(self) -> bool:
+        return True
+
+    def result(self):
+        raise self.exc

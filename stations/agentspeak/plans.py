@@ -1,0 +1,449 @@
+"""Compiling parsed programs: plans become flat tuples of small op objects (jumps for if/while/for).
+
+Each op's ``run(agent, intention, frame)`` executes one body formula. Ops raise :class:`Fail`
+for a failing formula; the agent turns it into Jason's goal-failure handling.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from stations.agentspeak import ast
+from stations.agentspeak.errors import Location
+from stations.agentspeak.query import Query, QTrue, Rule, to_query
+from stations.agentspeak.terms import Struct, Term, Var, atom, to_str
+
+# trigger kinds
+ADD_BEL, DEL_BEL, ADD_ACH, DEL_ACH, ADD_TEST, DEL_TEST = "+", "-", "+!", "-!", "+?", "-?"
+TRIGGER_KIND = {("+", "bel"): ADD_BEL, ("-", "bel"): DEL_BEL, ("+", "ach"): ADD_ACH,
+                ("-", "ach"): DEL_ACH, ("+", "test"): ADD_TEST, ("-", "test"): DEL_TEST}
+DELETION_OF = {ADD_BEL: DEL_BEL, DEL_BEL: DEL_BEL, ADD_ACH: DEL_ACH, DEL_ACH: DEL_ACH,
+               ADD_TEST: DEL_TEST, DEL_TEST: DEL_TEST}
+
+
+class Fail(Exception):
+    """A body formula failed: Jason's error id, a message, and the formula."""
+
+    def __init__(self, error: str, message: str, op=None, goal_event=None, annots: tuple = ()) -> None:
+        super().__init__(message)
+        self.error = error
+        self.message = message
+        self.op = op
+        self.goal_event = goal_event
+        self.annots = annots
+
+
+class Plan:
+    """A compiled plan: trigger kind and literal, context query, body ops, label and flags."""
+
+    __slots__ = ("label", "kind", "head", "context", "body", "atomic", "loc", "text", "key",
+                 "head_annots", "fast_ctx")
+
+    def __init__(self, label, kind, head, context, body, loc, text) -> None:
+        self.label = label
+        self.kind = kind
+        self.head = head
+        self.context = context
+        self.body = body
+        self.loc = loc
+        self.text = text
+        self.key = (kind, head.functor, len(head.args), head.neg)
+        self.head_annots = head.annots
+        self.atomic = label is not None and any(
+            type(a) is Struct and a.functor == "atomic" and not a.args for a in label.annots)
+        self.fast_ctx = None
+
+    @property
+    def name(self) -> str:
+        """How errors name the plan: its label, else its trigger."""
+        if self.label is not None:
+            return "@" + self.label.functor
+        return self.kind + to_str(self.head)
+
+    def __repr__(self) -> str:
+        return self.text
+
+
+class ActionRule:
+    """``action head : precondition <- steps.``: steps are ('call'|'+'|'-', term, loc)."""
+
+    __slots__ = ("head", "precondition", "steps", "loc", "key")
+
+    def __init__(self, head: Struct, precondition: Query, steps: list, loc: Location) -> None:
+        self.head = head
+        self.precondition = precondition
+        self.steps = steps
+        self.loc = loc
+        self.key = (head.functor, len(head.args))
+
+
+@dataclass
+class CompiledProgram:
+    """Everything an agent starts from; shared by agents built from the same source."""
+
+    file: str
+    beliefs: list = field(default_factory=list)
+    rules: dict = field(default_factory=dict)
+    goals: list = field(default_factory=list)
+    plans: list = field(default_factory=list)
+    actions: dict = field(default_factory=dict)
+
+
+# ---------------------------------------------------------------------------------------------
+# ops
+
+class Op:
+    __slots__ = ("loc", "term")
+
+    def code(self) -> Term:
+        return self.term if self.term is not None else atom("true")
+
+
+class AchieveOp(Op):
+    """``!g``: post +!g for this intention (tail call when it is the plan's last formula)."""
+
+    __slots__ = ("last",)
+
+    def __init__(self, term, loc, last: bool) -> None:
+        self.term = term
+        self.loc = loc
+        self.last = last
+
+    def run(self, ag, it, fr):
+        ag._achieve(it, fr, self)
+
+
+class AchieveNewOp(Op):
+    """``!!g``: post +!g as a new intention; this one goes on."""
+
+    __slots__ = ()
+
+    def __init__(self, term, loc) -> None:
+        self.term = term
+        self.loc = loc
+
+    def run(self, ag, it, fr):
+        ag._achieve_new(fr, self)
+        fr.pc += 1
+
+
+class TestOp(Op):
+    __slots__ = ("query",)
+
+    def __init__(self, term, loc) -> None:
+        self.term = term
+        self.loc = loc
+        self.query = to_query(term) if type(term) is Struct else None
+
+    def run(self, ag, it, fr):
+        ag._test(it, fr, self)
+
+
+class AddBelOp(Op):
+    __slots__ = ("at_end",)
+
+    def __init__(self, term, loc, at_end: bool) -> None:
+        self.term = term
+        self.loc = loc
+        self.at_end = at_end
+
+    def run(self, ag, it, fr):
+        ag._add_bel_op(fr, self.term, self.at_end)
+        fr.pc += 1
+
+
+class DelBelOp(Op):
+    __slots__ = ()
+
+    def __init__(self, term, loc) -> None:
+        self.term = term
+        self.loc = loc
+
+    def run(self, ag, it, fr):
+        ag._del_bel_op(fr, self.term)
+        fr.pc += 1
+
+
+class UpdBelOp(Op):
+    __slots__ = ()
+
+    def __init__(self, term, loc) -> None:
+        self.term = term
+        self.loc = loc
+
+    def run(self, ag, it, fr):
+        ag._upd_bel_op(fr, self.term)
+        fr.pc += 1
+
+
+class ActionOp(Op):
+    """An environment action or an action-rule."""
+
+    __slots__ = ()
+
+    def __init__(self, term, loc) -> None:
+        self.term = term
+        self.loc = loc
+
+    def run(self, ag, it, fr):
+        ag._action(it, fr, self)
+
+
+class IAOp(Op):
+    __slots__ = ("name", "args", "fn")
+
+    def __init__(self, term, loc, fn) -> None:
+        self.term = term
+        self.loc = loc
+        self.name = term.functor
+        self.args = term.args
+        self.fn = fn
+
+    def run(self, ag, it, fr):
+        fn = self.fn
+        if fn is None:
+            fn = ag.internal_actions.get(self.name)
+            if fn is None:
+                raise Fail("ia_failed", f"unknown internal action {self.name}", self)
+        r = fn(ag, it, fr.scope, [], self.args)
+        if r is True:
+            fr.pc += 1
+            return
+        if r is False or r is None:
+            raise Fail("ia_failed", f"internal action {self.name} failed", self)
+        for _ in r:
+            fr.pc += 1
+            return
+        raise Fail("ia_failed", f"internal action {self.name} failed", self)
+
+
+class ExprOp(Op):
+    """A relational formula in a body (``X = Y + 1``, ``X > 3``): fails without a solution."""
+
+    __slots__ = ("query",)
+
+    def __init__(self, term, loc) -> None:
+        self.term = term
+        self.loc = loc
+        self.query = to_query(term)
+
+    def run(self, ag, it, fr):
+        for _ in self.query.solve(ag, fr.scope, []):
+            fr.pc += 1
+            return
+        raise Fail("constraint_failed", f"{to_str(self.term)} is false", self)
+
+
+class CondJumpOp(Op):
+    """``if``/``elif`` test: on to the block when it holds, else to ``target``."""
+
+    __slots__ = ("query", "target")
+
+    def __init__(self, term, loc) -> None:
+        self.term = term
+        self.loc = loc
+        self.query = to_query(term)
+        self.target = -1
+
+    def run(self, ag, it, fr):
+        for _ in self.query.solve(ag, fr.scope, []):
+            fr.pc += 1
+            return
+        fr.pc = self.target
+
+
+class JumpOp(Op):
+    """Structural jump (end of a block); runs its target at once, costing no cycle."""
+
+    __slots__ = ("target",)
+
+    def __init__(self, loc) -> None:
+        self.term = None
+        self.loc = loc
+        self.target = -1
+
+    def run(self, ag, it, fr):
+        fr.pc = t = self.target
+        if t < len(fr.body):
+            fr.body[t].run(ag, it, fr)
+
+
+class WhileOp(Op):
+    """``while`` test: bindings made by the previous test and iteration are undone first."""
+
+    __slots__ = ("query", "target", "slot")
+
+    def __init__(self, term, loc, slot: int) -> None:
+        self.term = term
+        self.loc = loc
+        self.query = to_query(term)
+        self.target = -1
+        self.slot = slot
+
+    def run(self, ag, it, fr):
+        loops = fr.loops
+        if loops is None:
+            loops = fr.loops = {}
+        saved = loops.get(self.slot)
+        s = fr.scope
+        if saved is None:
+            loops[self.slot] = saved = dict(s)
+        else:
+            _restore(s, saved)
+        for _ in self.query.solve(ag, s, []):
+            fr.pc += 1
+            return
+        _restore(s, saved)
+        del loops[self.slot]
+        fr.pc = self.target
+
+
+class ForOp(Op):
+    """``for``: all solutions are computed on entry; each iteration starts from them."""
+
+    __slots__ = ("query", "target", "slot", "vars")
+
+    def __init__(self, term, loc, slot: int) -> None:
+        from stations.agentspeak.unify import collect_vars
+        self.term = term
+        self.loc = loc
+        self.query = to_query(term)
+        self.target = -1
+        self.slot = slot
+        self.vars = tuple(v for v in collect_vars(term, []) if v.name != "_")
+
+    def run(self, ag, it, fr):
+        from stations.agentspeak.unify import resolve
+        loops = fr.loops
+        if loops is None:
+            loops = fr.loops = {}
+        state = loops.get(self.slot)
+        s = fr.scope
+        if state is None:
+            saved = dict(s)
+            sols = []
+            trail: list = []
+            for _ in self.query.solve(ag, s, trail):
+                sols.append({v: resolve(v, s) for v in self.vars if v not in saved})
+            state = loops[self.slot] = [saved, sols, 0]
+        saved, sols, i = state
+        _restore(s, saved)
+        if i < len(sols):
+            s.update(sols[i])
+            state[2] = i + 1
+            fr.pc += 1
+            return
+        del loops[self.slot]
+        fr.pc = self.target
+
+
+def _restore(s: dict, saved: dict) -> None:
+    if len(s) != len(saved):
+        s.clear()
+        s.update(saved)
+
+
+# ---------------------------------------------------------------------------------------------
+# compiler
+
+def compile_plan(p: ast.PlanDecl, ias: dict) -> Plan:
+    kind = TRIGGER_KIND[(p.trigger.op, p.trigger.type)]
+    ops: list = []
+    slots = [0]
+    _compile_body(p.body, ops, ias, slots)
+    if ops and type(ops[-1]) is AchieveOp:
+        ops[-1].last = True
+    context = to_query(p.context, ias) if p.context is not None else None
+    if type(context) is QTrue:
+        context = None
+    plan = Plan(p.label, kind, p.trigger.literal, context, tuple(ops), p.loc, p.text or ast.plan_text(p))
+    return plan
+
+
+def _compile_body(body: list, ops: list, ias: dict, slots: list) -> None:
+    for f in body:
+        k = f.kind
+        if k == "!":
+            ops.append(AchieveOp(f.term, f.loc, False))
+        elif k == "!!":
+            ops.append(AchieveNewOp(f.term, f.loc))
+        elif k == "?":
+            ops.append(TestOp(f.term, f.loc))
+        elif k == "+":
+            ops.append(AddBelOp(f.term, f.loc, False))
+        elif k == "+>":
+            ops.append(AddBelOp(f.term, f.loc, True))
+        elif k == "-":
+            ops.append(DelBelOp(f.term, f.loc))
+        elif k == "-+":
+            ops.append(UpdBelOp(f.term, f.loc))
+        elif k == "action":
+            ops.append(ActionOp(f.term, f.loc))
+        elif k == "ia":
+            ops.append(IAOp(f.term, f.loc, ias.get(f.term.functor)))
+        elif k == "expr":
+            ops.append(ExprOp(f.term, f.loc))
+        elif k == "if":
+            end_jumps = []
+            for cond, block in f.branches:
+                cj = CondJumpOp(cond, f.loc)
+                ops.append(cj)
+                _compile_body(block, ops, ias, slots)
+                j = JumpOp(f.loc)
+                ops.append(j)
+                end_jumps.append(j)
+                cj.target = len(ops)
+            if f.else_body is not None:
+                _compile_body(f.else_body, ops, ias, slots)
+            for j in end_jumps:
+                j.target = len(ops)
+        elif k == "while":
+            slots[0] += 1
+            w = WhileOp(f.cond, f.loc, slots[0])
+            start = len(ops)
+            ops.append(w)
+            _compile_body(f.body, ops, ias, slots)
+            j = JumpOp(f.loc)
+            j.target = start
+            ops.append(j)
+            w.target = len(ops)
+        elif k == "for":
+            slots[0] += 1
+            fo = ForOp(f.cond, f.loc, slots[0])
+            start = len(ops)
+            ops.append(fo)
+            _compile_body(f.body, ops, ias, slots)
+            j = JumpOp(f.loc)
+            j.target = start
+            ops.append(j)
+            fo.target = len(ops)
+        else:  # pragma: no cover - the parser makes no other kind
+            raise ValueError(k)
+
+
+def compile_action(a: ast.ActionDecl, ias: dict) -> ActionRule:
+    pre = to_query(a.precondition, ias) if a.precondition is not None else None
+    steps = [(st.kind, st.term, st.loc) for st in a.steps]
+    return ActionRule(a.head, pre, steps, a.loc)
+
+
+def compile_program(prog: ast.Program, ias: dict) -> CompiledProgram:
+    """Plans, rules, action-rules, initial beliefs and goals of a parsed program."""
+    out = CompiledProgram(prog.file)
+    for b in prog.beliefs:
+        out.beliefs.append(b.literal)
+    for r in prog.rules:
+        key = (r.head.functor, len(r.head.args), r.head.neg)
+        out.rules.setdefault(key, []).append(Rule(r.head, to_query(r.body, ias), r.loc))
+    for g in prog.goals:
+        out.goals.append(g.literal)
+    for p in prog.plans:
+        out.plans.append(compile_plan(p, ias))
+    for a in prog.actions:
+        rule = compile_action(a, ias)
+        out.actions.setdefault(rule.key, []).append(rule)
+    return out
+
+
+__all__ = ["Plan", "ActionRule", "CompiledProgram", "compile_program", "compile_plan", "Fail",
+           "ADD_BEL", "DEL_BEL", "ADD_ACH", "DEL_ACH", "ADD_TEST", "DEL_TEST", "Var"]

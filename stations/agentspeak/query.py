@@ -1,0 +1,461 @@
+"""Logical queries (contexts, rule bodies, test goals, preconditions) solved by backtracking.
+
+``node.solve(agent, scope, trail)`` returns an iterator; while it is suspended after yielding,
+the scope holds one solution. Resuming undoes that solution's bindings and looks for the next.
+Evaluable predicates whose result is not ready raise :class:`Pending`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import inspect
+from typing import Any
+
+from stations.agentspeak.errors import AslError, AslEvalError
+from stations.agentspeak.terms import (FALSE, TRUE, Cons, Expr, PlanTerm, Struct, Term, Var,
+                                       format_number, to_str)
+from stations.agentspeak.unify import deref, resolve, resolve_fresh, undo, unify, unify_annots
+
+_ONE = (None,)
+_NONE = ()
+
+
+class Pending(Exception):
+    """An evaluable predicate's answer is not ready: wait on ``future``, then evaluate again."""
+
+    def __init__(self, future: Any, key: tuple) -> None:
+        self.future = future
+        self.key = key
+
+
+class EvaluableError(AslError):
+    """An evaluable predicate raised; the context/precondition counts as failed."""
+
+
+class Rule:
+    __slots__ = ("head", "body", "loc")
+
+    def __init__(self, head: Struct, body: Query, loc=None) -> None:
+        self.head = head
+        self.body = body
+        self.loc = loc
+
+
+class Query:
+    __slots__ = ()
+
+    def solve(self, ag, s: dict, trail: list):  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class QTrue(Query):
+    __slots__ = ()
+
+    def solve(self, ag, s, trail):
+        return _ONE
+
+
+class QFalse(Query):
+    __slots__ = ()
+
+    def solve(self, ag, s, trail):
+        return _NONE
+
+
+class QAnd(Query):
+    __slots__ = ("a", "b")
+
+    def __init__(self, a: Query, b: Query) -> None:
+        self.a = a
+        self.b = b
+
+    def solve(self, ag, s, trail):
+        b = self.b
+        for _ in self.a.solve(ag, s, trail):
+            yield from b.solve(ag, s, trail)
+
+
+class QOr(Query):
+    __slots__ = ("a", "b")
+
+    def __init__(self, a: Query, b: Query) -> None:
+        self.a = a
+        self.b = b
+
+    def solve(self, ag, s, trail):
+        yield from self.a.solve(ag, s, trail)
+        yield from self.b.solve(ag, s, trail)
+
+
+class QNot(Query):
+    __slots__ = ("a",)
+
+    def __init__(self, a: Query) -> None:
+        self.a = a
+
+    def solve(self, ag, s, trail):
+        mark = len(trail)
+        for _ in self.a.solve(ag, s, trail):
+            undo(s, trail, mark)
+            return _NONE
+        return _ONE
+
+
+def _cmp_key(v):
+    t = type(v)
+    if t is int or t is float:
+        return (0, v)
+    if t is str:
+        return (1, v)
+    return (2, to_str(v))
+
+
+class QCompare(Query):
+    """``< <= > >=`` on numbers (strings and other terms compare by text)."""
+
+    __slots__ = ("op", "a", "b")
+
+    def __init__(self, op: str, a: Term, b: Term) -> None:
+        self.op = op
+        self.a = a
+        self.b = b
+
+    def solve(self, ag, s, trail):
+        a = self.a
+        ta = type(a)
+        if ta is Var:
+            a = s.get(a, a)
+            if type(a) is not int and type(a) is not float:
+                a = resolve(a, s)
+        elif ta is not int and ta is not float:
+            a = resolve(a, s)
+        b = self.b
+        tb = type(b)
+        if tb is Var:
+            b = s.get(b, b)
+            if type(b) is not int and type(b) is not float:
+                b = resolve(b, s)
+        elif tb is not int and tb is not float:
+            b = resolve(b, s)
+        ta = type(a)
+        tb = type(b)
+        if (ta is int or ta is float) and (tb is int or tb is float):
+            pass
+        elif ta is Var or tb is Var or ta is Expr or tb is Expr:
+            return _NONE
+        else:
+            a = _cmp_key(a)
+            b = _cmp_key(b)
+        op = self.op
+        if op == "<":
+            r = a < b
+        elif op == ">":
+            r = a > b
+        elif op == "<=":
+            r = a <= b
+        else:
+            r = a >= b
+        return _ONE if r else _NONE
+
+
+class QUnify(Query):
+    __slots__ = ("a", "b")
+
+    def __init__(self, a: Term, b: Term) -> None:
+        self.a = a
+        self.b = b
+
+    def solve(self, ag, s, trail):
+        mark = len(trail)
+        if unify(self.a, self.b, s, trail):
+            yield None
+        undo(s, trail, mark)
+
+
+class QEqual(Query):
+    __slots__ = ("a", "b", "negate")
+
+    def __init__(self, a: Term, b: Term, negate: bool) -> None:
+        self.a = a
+        self.b = b
+        self.negate = negate
+
+    def solve(self, ag, s, trail):
+        eq = resolve(self.a, s) == resolve(self.b, s)
+        return _ONE if eq != self.negate else _NONE
+
+
+class QUniv(Query):
+    """``T =.. [Functor, [Args], [Annots]]`` both ways."""
+
+    __slots__ = ("a", "b")
+
+    def __init__(self, a: Term, b: Term) -> None:
+        self.a = a
+        self.b = b
+
+    def solve(self, ag, s, trail):
+        a = deref(self.a, s)
+        mark = len(trail)
+        if type(a) is Struct:
+            a = resolve(a, s)
+            f = ("~" if a.neg else "") + a.functor
+            from stations.agentspeak.terms import atom
+            if unify(self.b, (atom(f), a.args, a.annots), s, trail):
+                yield None
+            undo(s, trail, mark)
+            return
+        lst = resolve(self.b, s)
+        if type(lst) is tuple and len(lst) in (2, 3) and type(lst[0]) is Struct and type(lst[1]) is tuple:
+            f = lst[0].functor
+            neg = f.startswith("~")
+            annots = lst[2] if len(lst) == 3 and type(lst[2]) is tuple else ()
+            t = Struct(f[1:] if neg else f, lst[1], annots, neg)
+            if unify(self.a, t, s, trail):
+                yield None
+            undo(s, trail, mark)
+
+
+class QLit(Query):
+    """A belief (or rule, or evaluable predicate) look-up."""
+
+    __slots__ = ("lit", "key", "ekey")
+
+    def __init__(self, lit: Struct) -> None:
+        self.lit = lit
+        self.key = (lit.functor, len(lit.args), lit.neg)
+        self.ekey = (lit.functor, len(lit.args))
+
+    def solve(self, ag, s, trail):
+        lit = self.lit
+        if ag.evaluables:
+            fn = ag.evaluables.get(self.ekey)
+            if fn is not None and not lit.neg:
+                return _solve_evaluable(ag, fn, lit, s, trail)
+        bb = ag.bb
+        if lit.ground:
+            args = lit.args
+            ground = True
+        else:
+            args = tuple([resolve(a, s) for a in lit.args])
+            ground = True
+            for a in args:
+                ta = type(a)
+                if ta is int or ta is str or ta is float:
+                    continue
+                if ta is Struct and a.ground:
+                    continue
+                if ta is tuple and _tuple_ground(a):
+                    continue
+                ground = False
+                break
+        rules = ag.rules.get(self.key) if ag.rules else None
+        if ground and not rules:
+            b = bb.get_ground(self.key, args)
+            if b is None:
+                return _NONE
+            pa = lit.annots
+            if not pa:
+                return _ONE
+            return _match_annots(pa, b, s, trail)
+        return self._search(ag, args, rules, s, trail)
+
+    def _search(self, ag, args, rules, s, trail):
+        lit = self.lit
+        pa = lit.annots
+        if pa:
+            pa = tuple([resolve(a, s) for a in pa])
+        cands = ag.bb.candidates(self.key, args[0] if args else None)
+        for b in cands:
+            mark = len(trail)
+            ok = True
+            for x, y in zip(args, b.args):
+                if not unify(x, y, s, trail):
+                    ok = False
+                    break
+            if ok and (not pa or unify_annots(pa, b.annots, s, trail)):
+                yield None
+            undo(s, trail, mark)
+        if rules:
+            mark0 = len(trail)
+            goal = resolve_fresh(Struct(lit.functor, args, (), lit.neg), s, trail)
+            for rule in rules:
+                rs: dict = {}
+                rtrail: list = []
+                if not unify(rule.head, goal, rs, rtrail):
+                    continue
+                for _ in rule.body.solve(ag, rs, rtrail):
+                    ans = resolve_fresh(rule.head, rs, rtrail)
+                    mark = len(trail)
+                    if unify(goal, ans, s, trail):
+                        yield None
+                    undo(s, trail, mark)
+            undo(s, trail, mark0)
+
+
+def _tuple_ground(t: tuple) -> bool:
+    from stations.agentspeak.terms import is_ground
+    return is_ground(t)
+
+
+def _match_annots(pa, b, s, trail):
+    mark = len(trail)
+    if unify_annots(tuple([resolve(a, s) for a in pa]), b.annots, s, trail):
+        yield None
+    undo(s, trail, mark)
+
+
+def _solve_evaluable(ag, fn, lit: Struct, s, trail):
+    args = tuple([resolve(a, s) for a in lit.args])
+    key = (lit.functor, args)
+    cache = ag._eval_cache
+    name = f"{lit.functor}/{len(args)}"
+    if cache is not None and key in cache:
+        res = cache[key]
+    else:
+        try:
+            res = fn(*args)
+        except Exception as exc:  # noqa: BLE001 - user code; reported with agent and line
+            raise EvaluableError(f"evaluable predicate {name} raised {type(exc).__name__}: {exc}") from exc
+        if inspect.isawaitable(res) and not hasattr(res, "done"):
+            loop = ag.event_loop
+            if loop is None:
+                raise EvaluableError(f"evaluable predicate {name} returned a coroutine but the agent "
+                                     "has no event_loop")
+            res = asyncio.run_coroutine_threadsafe(res, loop)
+    if hasattr(res, "done") and hasattr(res, "result") and callable(res.done):
+        if not res.done():
+            raise Pending(res, key)
+        try:
+            res = res.result()
+        except Exception as exc:  # noqa: BLE001
+            raise EvaluableError(f"evaluable predicate {name} failed: {type(exc).__name__}: {exc}") from exc
+    return _evaluable_solutions(res, args, s, trail)
+
+
+def _evaluable_solutions(res, args, s, trail):
+    if res is True or res is TRUE:
+        yield None
+        return
+    if res is False or res is None or res is FALSE:
+        return
+    for sol in res:
+        mark = len(trail)
+        ok = True
+        if isinstance(sol, dict):
+            for k, v in sol.items():
+                if not unify(k, v, s, trail):
+                    ok = False
+                    break
+        else:
+            if len(sol) != len(args):
+                ok = False
+            else:
+                for x, y in zip(args, sol):
+                    if not unify(x, y, s, trail):
+                        ok = False
+                        break
+        if ok:
+            yield None
+        undo(s, trail, mark)
+
+
+class QIA(Query):
+    """An internal action used as a condition, e.g. ``.member(X, L)`` in a context."""
+
+    __slots__ = ("name", "args", "fn")
+
+    def __init__(self, name: str, args: tuple, fn) -> None:
+        self.name = name
+        self.args = args
+        self.fn = fn
+
+    def solve(self, ag, s, trail):
+        fn = self.fn or ag.internal_actions.get(self.name)
+        if fn is None:
+            raise AslEvalError(f"unknown internal action {self.name}")
+        r = fn(ag, None, s, trail, self.args)
+        if r is True:
+            return _ONE
+        if r is False or r is None:
+            return _NONE
+        return r
+
+
+class QDynamic(Query):
+    """A variable used as a formula: converted when it is bound (``.findall(X, Q, L)``)."""
+
+    __slots__ = ("var",)
+
+    def __init__(self, var: Term) -> None:
+        self.var = var
+
+    def solve(self, ag, s, trail):
+        t = resolve(self.var, s)
+        if type(t) is Var:
+            raise AslEvalError(f"unbound variable {t.name} used as a formula")
+        return to_query(t, ag.internal_actions).solve(ag, s, trail)
+
+
+def to_query(t: Term, ias: dict | None = None) -> Query:
+    """The query node for a formula term."""
+    tt = type(t)
+    if tt is Var or tt is Expr:
+        return QDynamic(t)
+    if tt is not Struct:
+        if tt is bool:
+            return QTrue() if t else QFalse()
+        raise AslEvalError(f"{to_str(t)} is not a formula")
+    f = t.functor
+    n = len(t.args)
+    if n == 2 and not t.annots and not t.neg:
+        a, b = t.args
+        if f == "&":
+            qa, qb = to_query(a, ias), to_query(b, ias)
+            if type(qa) is QTrue:
+                return qb
+            if type(qb) is QTrue:
+                return qa
+            return QAnd(qa, qb)
+        if f == "|":
+            return QOr(to_query(a, ias), to_query(b, ias))
+        if f in ("<", "<=", ">", ">="):
+            return QCompare(f, a, b)
+        if f == "=":
+            return QUnify(a, b)
+        if f == "==":
+            return QEqual(a, b, False)
+        if f == "\\==":
+            return QEqual(a, b, True)
+        if f == "=..":
+            return QUniv(a, b)
+    if f == "not" and n == 1 and not t.neg:
+        return QNot(to_query(t.args[0], ias))
+    if n == 0 and not t.neg and not t.annots:
+        if f == "true":
+            return QTrue()
+        if f == "false":
+            return QFalse()
+    if f.startswith("."):
+        return QIA(f, t.args, (ias or {}).get(f))
+    return QLit(t)
+
+
+def first_solution(q: Query, ag, s: dict, trail: list) -> bool:
+    """Bind the first solution of ``q`` into ``s``; False (and nothing bound) when there is none."""
+    for _ in q.solve(ag, s, trail):
+        return True
+    return False
+
+
+def all_solutions(q: Query, ag, s: dict, template: Term) -> list:
+    """``template`` resolved under every solution of ``q`` (for .findall, for-loops)."""
+    trail: list = []
+    out = []
+    for _ in q.solve(ag, s, trail):
+        out.append(resolve(template, s))
+    return out
+
+
+__all__ = ["Pending", "EvaluableError", "Query", "Rule", "to_query", "first_solution",
+           "all_solutions", "QLit", "format_number", "PlanTerm", "Cons"]

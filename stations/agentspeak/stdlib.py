@@ -1,0 +1,304 @@
+"""Jason's internal actions: ``fn(agent, intention, scope, trail, args)`` -> bool or solutions."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from stations.agentspeak.errors import AslEvalError, UnknownAgent
+from stations.agentspeak.plans import ADD_ACH, TRIGGER_KIND, Fail
+from stations.agentspeak.query import all_solutions, to_query
+from stations.agentspeak.terms import (PlanTerm, Struct, Term, Var, atom, to_print_str, to_str)
+from stations.agentspeak.transport import PERFORMATIVES, Message
+from stations.agentspeak.unify import resolve, undo, unify
+
+INTERNAL_ACTIONS: dict[str, Callable] = {}
+
+
+def internal(name: str):
+    def deco(fn):
+        INTERNAL_ACTIONS[name] = fn
+        return fn
+    return deco
+
+
+def _r(args, s):
+    return [resolve(a, s) for a in args]
+
+
+def _name(t: Term) -> str:
+    if type(t) is Struct and not t.args:
+        return t.functor
+    if type(t) is str:
+        return t
+    raise Fail("ia_failed", f"{to_str(t)} is not an agent name")
+
+
+@internal(".print")
+def ia_print(ag, it, s, trail, args):
+    ag.out(f"[{ag.name}] " + "".join([to_print_str(resolve(a, s)) for a in args]))
+    return True
+
+
+INTERNAL_ACTIONS[".println"] = ia_print
+
+
+@internal(".my_name")
+def ia_my_name(ag, it, s, trail, args):
+    return unify(args[0], atom(ag.name), s, trail)
+
+
+@internal(".fail")
+def ia_fail(ag, it, s, trail, args):
+    annots = tuple(_r(args, s))
+    raise Fail("ia_failed", "fail", None, annots=annots)
+
+
+@internal(".stopMAS")
+def ia_stop(ag, it, s, trail, args):
+    ag.stop_requested = True
+    return True
+
+
+@internal(".random")
+def ia_random(ag, it, s, trail, args):
+    if len(args) == 2:
+        lst = resolve(args[0], s)
+        if type(lst) is tuple and lst:
+            return unify(args[1], lst[ag.rng.randrange(len(lst))], s, trail)
+        return False
+    return unify(args[0], ag.rng.random(), s, trail)
+
+
+@internal(".findall")
+def ia_findall(ag, it, s, trail, args):
+    q = to_query(resolve(args[1], s), ag.internal_actions)
+    return unify(args[2], tuple(all_solutions(q, ag, s, args[0])), s, trail)
+
+
+@internal(".count")
+def ia_count(ag, it, s, trail, args):
+    q = to_query(resolve(args[0], s), ag.internal_actions)
+    n = 0
+    t: list = []
+    for _ in q.solve(ag, s, t):
+        n += 1
+    return unify(args[1], n, s, trail)
+
+
+@internal(".length")
+def ia_length(ag, it, s, trail, args):
+    x = resolve(args[0], s)
+    if type(x) is tuple or type(x) is str:
+        return unify(args[1], len(x), s, trail)
+    raise AslEvalError(f".length of {to_str(x)}")
+
+
+@internal(".member")
+def ia_member(ag, it, s, trail, args):
+    lst = resolve(args[1], s)
+    if type(lst) is not tuple:
+        return False
+    return _members(args[0], lst, s, trail)
+
+
+def _members(x, lst, s, trail):
+    for item in lst:
+        mark = len(trail)
+        if unify(x, item, s, trail):
+            yield None
+        undo(s, trail, mark)
+
+
+@internal(".nth")
+def ia_nth(ag, it, s, trail, args):
+    i = resolve(args[0], s)
+    lst = resolve(args[1], s)
+    if type(lst) is not tuple:
+        return False
+    if type(i) is int or type(i) is float:
+        i = int(i)
+        return 0 <= i < len(lst) and unify(args[2], lst[i], s, trail)
+    return _nths(args[0], args[2], lst, s, trail)
+
+
+def _nths(iv, x, lst, s, trail):
+    for k, item in enumerate(lst):
+        mark = len(trail)
+        if unify(iv, k, s, trail) and unify(x, item, s, trail):
+            yield None
+        undo(s, trail, mark)
+
+
+@internal(".concat")
+def ia_concat(ag, it, s, trail, args):
+    parts = _r(args[:-1], s)
+    if all(type(p) is tuple for p in parts):
+        out: tuple = ()
+        for p in parts:
+            out += p
+        return unify(args[-1], out, s, trail)
+    return unify(args[-1], "".join(to_print_str(p) for p in parts), s, trail)
+
+
+@internal(".term2string")
+def ia_term2string(ag, it, s, trail, args):
+    t = resolve(args[0], s)
+    if type(t) is not Var:
+        return unify(args[1], to_str(t), s, trail)
+    text = resolve(args[1], s)
+    if type(text) is str:
+        from stations.agentspeak.parser import parse_term
+        return unify(args[0], parse_term(text), s, trail)
+    return False
+
+
+@internal(".sort")
+def ia_sort(ag, it, s, trail, args):
+    from stations.agentspeak.query import _cmp_key
+    lst = resolve(args[0], s)
+    if type(lst) is not tuple:
+        return False
+    return unify(args[1], tuple(sorted(lst, key=_cmp_key)), s, trail)
+
+
+@internal(".wait")
+def ia_wait(ag, it, s, trail, args):
+    from stations.agentspeak.agent import Wait
+    if it is None:
+        raise AslEvalError(".wait is not allowed in a context")
+    a0 = resolve(args[0], s)
+    if type(a0) is int or type(a0) is float:
+        ag._wait(it, Wait("timer", None, ag.clock() + int(a0 * 1_000_000)))
+        return True
+    if type(a0) is str:
+        from stations.agentspeak.parser import parse_term
+        a0 = parse_term("{" + a0 + "}")
+    if type(a0) is not PlanTerm:
+        raise AslEvalError(f".wait expects a number of ms or an event {{+e}}, got {to_str(a0)}")
+    trig = a0.plan.trigger
+    deadline = None
+    if len(args) > 1:
+        t = resolve(args[1], s)
+        if type(t) is int or type(t) is float:
+            deadline = ag.clock() + int(t * 1_000_000)
+    w = Wait("event", None, deadline)
+    w.trigger = TRIGGER_KIND[(trig.op, trig.type)]
+    w.pattern = trig.literal
+    w.scope = s
+    ag._wait(it, w)
+    if deadline is None:
+        del ag._waiting[it.id]  # no timer: only the event wakes it
+    ag._event_waiters.append(it)
+    return True
+
+
+@internal(".send")
+def ia_send(ag, it, s, trail, args):
+    from stations.agentspeak.agent import Wait
+    receivers = resolve(args[0], s)
+    perf_t = resolve(args[1], s)
+    perf = perf_t.functor if type(perf_t) is Struct else str(perf_t)
+    if perf not in PERFORMATIVES:
+        raise Fail("ia_failed", f"unknown performative {perf}")
+    content = resolve(args[2], s)
+    names = [_name(r) for r in receivers] if type(receivers) is tuple else [_name(receivers)]
+    asking = perf in ("askOne", "askAll", "askHow") and len(args) >= 4 and it is not None
+    for name in names:
+        msg_id = ag.next_msg_id()
+        try:
+            ag.send(Message(perf, ag.name, name, content, msg_id))
+        except UnknownAgent as exc:
+            raise Fail("ia_failed", f"cannot send to {exc.name}: unknown agent", None) from None
+        if asking:
+            deadline = None
+            if len(args) >= 5:
+                t = resolve(args[4], s)
+                if type(t) is int or type(t) is float:
+                    deadline = ag.clock() + int(t * 1_000_000)
+            w = Wait("reply", None, deadline)
+            w.answer = args[3]
+            w.scope = s
+            w.msg_id = msg_id
+            ag._wait(it, w)
+            if deadline is None:
+                del ag._waiting[it.id]
+            ag._reply_waiters[msg_id] = it
+            break  # the answer of the first receiver resumes the intention
+    return True
+
+
+@internal(".broadcast")
+def ia_broadcast(ag, it, s, trail, args):
+    perf_t = resolve(args[0], s)
+    perf = perf_t.functor if type(perf_t) is Struct else str(perf_t)
+    content = resolve(args[1], s)
+    if ag.transport is None:
+        return True
+    for name in ag.transport.names():
+        if name != ag.name:
+            ag.send(Message(perf, ag.name, name, content, ag.next_msg_id()))
+    return True
+
+
+def _goal_arg(args, s) -> Struct:
+    g = resolve(args[0], s)
+    if type(g) is not Struct:
+        raise Fail("ia_failed", f"{to_str(g)} is not a goal")
+    return g
+
+
+@internal(".desire")
+def ia_desire(ag, it, s, trail, args):
+    g = _goal_arg(args, s)
+    return _goal_solutions(ag, g, args[0], s, trail, include_events=True)
+
+
+@internal(".intend")
+def ia_intend(ag, it, s, trail, args):
+    g = _goal_arg(args, s)
+    return _goal_solutions(ag, g, args[0], s, trail, include_events=False)
+
+
+def _goal_solutions(ag, g, pattern, s, trail, include_events):
+    cands = []
+    for it in list(ag.intentions.values()):
+        for fr in it.stack:
+            if fr.plan.kind == ADD_ACH and fr.handles is False:
+                cands.append(fr.event.without_annots())
+    if include_events:
+        for ev in ag.events:
+            if ev.kind == ADD_ACH:
+                cands.append(ev.lit.without_annots())
+    for c in cands:
+        mark = len(trail)
+        if unify(g, c, s, trail):
+            return True
+        undo(s, trail, mark)
+    return False
+
+
+@internal(".drop_intention")
+def ia_drop_intention(ag, it, s, trail, args):
+    if not args:
+        ag.drop_intention(None, it)
+    else:
+        ag.drop_intention(_goal_arg(args, s), it)
+    return True
+
+
+@internal(".drop_desire")
+def ia_drop_desire(ag, it, s, trail, args):
+    ag.drop_desire(_goal_arg(args, s))
+    return True
+
+
+@internal(".succeed_goal")
+def ia_succeed_goal(ag, it, s, trail, args):
+    ag.succeed_goal(_goal_arg(args, s))
+    return True
+
+
+@internal(".fail_goal")
+def ia_fail_goal(ag, it, s, trail, args):
+    ag.fail_goal(_goal_arg(args, s))
+    return True

@@ -1,0 +1,270 @@
+"""AgentSpeak terms: variables, structures (literals and atoms), lists, expressions, and printing.
+
+Runtime values are plain Python where possible: numbers are ``int``/``float``, strings are
+``str``, proper lists are ``tuple``. Atoms and literals are :class:`Struct`; a partial list
+``[a,b|T]`` is :class:`Cons`; arithmetic not yet evaluated is :class:`Expr`.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+Term = Any  # int | float | str | tuple | Struct | Var | Cons | Expr | PlanTerm
+
+_fresh_ids = itertools.count(1)
+
+
+class Var:
+    """A logic variable; identity is the object itself (bindings live in a scope dict)."""
+
+    __slots__ = ("name", "fresh")
+
+    def __init__(self, name: str | None = None, fresh: bool = False) -> None:
+        self.name = name if name is not None else f"_{next(_fresh_ids)}"
+        self.fresh = fresh
+
+    def __repr__(self) -> str:
+        return self.name
+
+
+class Struct:
+    """A literal or atom: functor, argument tuple, annotation tuple, strong negation flag."""
+
+    __slots__ = ("functor", "args", "annots", "neg", "ground", "_hash")
+
+    def __init__(self, functor: str, args: tuple = (), annots: tuple = (), neg: bool = False,
+                 ground: bool | None = None) -> None:
+        self.functor = functor
+        self.args = args
+        self.annots = annots
+        self.neg = neg
+        if ground is None:
+            ground = _all_ground(args) and (not annots or _all_ground(annots))
+        self.ground = ground
+        self._hash = None
+
+    def __eq__(self, other: object) -> bool:
+        if self is other:
+            return True
+        if type(other) is not Struct:
+            return False
+        return (self.functor == other.functor and self.neg == other.neg
+                and self.args == other.args and self.annots == other.annots)
+
+    def __hash__(self) -> int:
+        h = self._hash
+        if h is None:
+            h = self._hash = hash((self.functor, self.args, self.neg))
+        return h
+
+    @property
+    def arity(self) -> int:
+        return len(self.args)
+
+    @property
+    def key(self) -> tuple:
+        """(functor, arity, negated): the belief-base and plan-library index."""
+        return (self.functor, len(self.args), self.neg)
+
+    def with_annots(self, annots: tuple) -> Struct:
+        return Struct(self.functor, self.args, annots, self.neg)
+
+    def without_annots(self) -> Struct:
+        if not self.annots:
+            return self
+        return Struct(self.functor, self.args, (), self.neg)
+
+    def __repr__(self) -> str:
+        return to_str(self)
+
+
+class Cons:
+    """A partial list ``[h1, h2 | tail]`` whose tail is not (yet) a proper list."""
+
+    __slots__ = ("items", "tail")
+
+    def __init__(self, items: tuple, tail: Term) -> None:
+        self.items = items
+        self.tail = tail
+
+    def __eq__(self, other: object) -> bool:
+        return type(other) is Cons and self.items == other.items and self.tail is other.tail
+
+    def __hash__(self) -> int:
+        return hash(self.items)
+
+    def __repr__(self) -> str:
+        return to_str(self)
+
+
+class Expr:
+    """An arithmetic expression ``a op b`` (or unary minus with b None), evaluated on use."""
+
+    __slots__ = ("op", "a", "b")
+
+    def __init__(self, op: str, a: Term, b: Term = None) -> None:
+        self.op = op
+        self.a = a
+        self.b = b
+
+    def __eq__(self, other: object) -> bool:
+        return type(other) is Expr and self.op == other.op and self.a == other.a and self.b == other.b
+
+    def __hash__(self) -> int:
+        return hash((self.op, self.a, self.b))
+
+    def __repr__(self) -> str:
+        return to_str(self)
+
+
+class PlanTerm:
+    """A plan (or a bare trigger) written as a term: ``{+!g : c <- body}``; holds the parsed AST."""
+
+    __slots__ = ("plan", "text")
+
+    def __init__(self, plan: Any, text: str) -> None:
+        self.plan = plan
+        self.text = text
+
+    def __eq__(self, other: object) -> bool:
+        return type(other) is PlanTerm and self.text == other.text
+
+    def __hash__(self) -> int:
+        return hash(self.text)
+
+    def __repr__(self) -> str:
+        return self.text
+
+
+_atoms: dict[str, Struct] = {}
+
+
+def atom(name: str) -> Struct:
+    """The interned atom ``name``."""
+    a = _atoms.get(name)
+    if a is None:
+        a = _atoms[name] = Struct(name, (), (), False, True)
+    return a
+
+
+TRUE = atom("true")
+FALSE = atom("false")
+SELF = atom("self")
+PERCEPT = atom("percept")
+SOURCE_SELF = Struct("source", (SELF,), (), False, True)
+SOURCE_PERCEPT = Struct("source", (PERCEPT,), (), False, True)
+ANNOTS_SELF = (SOURCE_SELF,)
+ANNOTS_PERCEPT = (SOURCE_PERCEPT,)
+
+_source_cache: dict[str, tuple] = {}
+
+
+def source_annots(name: str) -> tuple:
+    """``(source(name),)``, cached per agent name."""
+    t = _source_cache.get(name)
+    if t is None:
+        t = _source_cache[name] = (Struct("source", (atom(name),), (), False, True),)
+    return t
+
+
+def _all_ground(items: tuple) -> bool:
+    for a in items:
+        t = type(a)
+        if t is int or t is str or t is float:
+            continue
+        if t is Struct:
+            if not a.ground:
+                return False
+        elif t is tuple:
+            if not _all_ground(a):
+                return False
+        elif t is PlanTerm:
+            continue
+        else:
+            return False
+    return True
+
+
+def is_ground(t: Term) -> bool:
+    """True when ``t`` contains no variables and no unevaluated expressions."""
+    tt = type(t)
+    if tt is int or tt is str or tt is float or tt is PlanTerm:
+        return True
+    if tt is Struct:
+        return t.ground
+    if tt is tuple:
+        return _all_ground(t)
+    return False
+
+
+def is_true(t: Term) -> bool:
+    return t is TRUE or (type(t) is Struct and t.functor == "true" and not t.args and not t.neg)
+
+
+# ---------------------------------------------------------------------------------------------
+# Printing, as Jason prints terms.
+
+INFIX_OPS = frozenset(["&", "|", "<", "<=", ">", ">=", "==", "\\==", "=", "=.."])
+
+
+def format_number(n: int | float) -> str:
+    """Jason prints integral numbers without a decimal point: ``2``, not ``2.0``."""
+    if type(n) is float:
+        if n != n or n in (float("inf"), float("-inf")):
+            return repr(n)
+        if n == int(n) and abs(n) < 1e16:
+            return str(int(n))
+        return repr(n)
+    return str(n)
+
+
+def quote_string(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n").replace("\t", "\\t") + '"'
+
+
+def to_str(t: Term) -> str:
+    """The Jason text of a term (strings quoted)."""
+    tt = type(t)
+    if tt is str:
+        return quote_string(t)
+    if tt is int or tt is float:
+        return format_number(t)
+    if tt is bool:
+        return "true" if t else "false"
+    if tt is Struct:
+        f = t.functor
+        if f in INFIX_OPS and len(t.args) == 2 and not t.annots:
+            return "(" + to_str(t.args[0]) + " " + f + " " + to_str(t.args[1]) + ")"
+        if f == "not" and len(t.args) == 1 and not t.annots:
+            return "not (" + to_str(t.args[0]) + ")"
+        s = ("~" + f) if t.neg else f
+        if t.args:
+            s += "(" + ",".join(map(to_str, t.args)) + ")"
+        if t.annots:
+            s += "[" + ",".join(map(to_str, t.annots)) + "]"
+        return s
+    if tt is tuple:
+        return "[" + ",".join(map(to_str, t)) + "]"
+    if tt is Var:
+        return t.name
+    if tt is Cons:
+        return "[" + ",".join(map(to_str, t.items)) + "|" + to_str(t.tail) + "]"
+    if tt is Expr:
+        if t.b is None:
+            return "(-" + to_str(t.a) + ")"
+        return "(" + to_str(t.a) + _op_text(t.op) + to_str(t.b) + ")"
+    if tt is PlanTerm:
+        return t.text
+    return str(t)
+
+
+def _op_text(op: str) -> str:
+    return f" {op} " if op in ("div", "mod") else op
+
+
+def to_print_str(t: Term) -> str:
+    """How ``.print`` shows one argument: strings without quotes, everything else as to_str."""
+    if type(t) is str:
+        return t
+    return to_str(t)
