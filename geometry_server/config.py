@@ -169,10 +169,9 @@ class ReasoningSettings:
 
 @dataclass(frozen=True, slots=True)
 class MotionSettings:
-    """exec() in simulated time: callback rate, swept-volume sampling, tool lock distance."""
+    """exec() in simulated time: callback rate, swept-volume margin, tool lock distance."""
 
     publish_hz: float = 25.0
-    swept_step_rad: float = 0.04
     swept_margin_m: float = 0.02
     lock_distance_m: float = 0.40
 

@@ -1,0 +1,259 @@
+"""INT (paper §3): plan from the current pose to a goal of SMP; true with SOL, or false with FCT (obsSome/obsAll/unreachable)."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from geometry_server.config import PlannerSettings
+from geometry_server.facts import literal, substitute
+from geometry_server.motion import SweptVolume
+from geometry_server.planner import PlannerOptions, PlanResult, Trajectory, interpolate_path, plan_motion, time_parameterise
+from geometry_server.smp import IkCache, SmpGoal, Task, smp_goals
+from geometry_server.world import ObjectKind, World
+
+__all__ = ["IntResult", "GoalCheck", "Interface", "EXACT", "BOUNDED"]
+
+log = logging.getLogger(__name__)
+
+EXACT = "exact"
+"""obsAll annotation: every goal pose of SMP collides with the obstacle."""
+BOUNDED = "bounded"
+"""obsAll annotation: no plan with the obstacle present within the budget, one without it."""
+
+
+@dataclass(frozen=True, slots=True)
+class GoalCheck:
+    """Why one joint goal is (in)valid: candidate obstacles (symbols), static bodies, self-collision, the target."""
+
+    goal: SmpGoal
+    blockers: frozenset[str]
+    static: tuple[str, ...]
+    self_collision: bool
+    hits_target: bool
+
+    @property
+    def free(self) -> bool:
+        return not self.blockers and not self.static and not self.self_collision and not self.hits_target
+
+    def free_without(self, o: str) -> bool:
+        """Collision-free once obstacle o is removed (and only o was in the way)."""
+        return self.blockers == frozenset((o,)) and not self.static and not self.self_collision and not self.hits_target
+
+
+@dataclass(frozen=True, slots=True)
+class IntResult:
+    """INT(p, o..): `ok` with SOL (`path`, `trajectory`), or not ok with FCT (`facts`) and a reason."""
+
+    ok: bool
+    task: Task
+    facts: tuple[str, ...]
+    path: tuple[np.ndarray, ...] = ()
+    trajectory: Trajectory | None = None
+    reason: str = ""
+    planning_ms: float = 0.0
+    details: dict = field(default_factory=dict)
+
+    @property
+    def phi(self) -> tuple[str, ...]:
+        """Φ⊤ (on true) or Φ⊥ (on false) of the predicate, ground with the query's constants (paper §4)."""
+        templates = self.task.pred.phi_true if self.ok else self.task.pred.phi_false
+        return tuple(substitute(t, self.task.bindings) for t in templates)
+
+
+class Interface:
+    """The intermediate layer. Callers hold world.lock for a whole evaluate() (it reads the shared scene)."""
+
+    def __init__(
+        self,
+        world: World,
+        planner: PlannerSettings,
+        rng: np.random.Generator,
+        reservations: Callable[[], Sequence[SweptVolume]] = lambda: (),
+        obs_plan_time_s: float | None = None,
+    ) -> None:
+        self.world = world
+        self.rng = rng
+        self.options = PlannerOptions(
+            planner=planner.planner,
+            max_planning_time_s=planner.max_planning_time_s,
+            max_simplify_time_s=planner.max_simplify_time_s,
+            resolution_rad=planner.resolution_rad,
+            seed=planner.seed,
+        )
+        budget = world.config.reasoning.obs_plan_time_s if obs_plan_time_s is None else obs_plan_time_s
+        self.obs_options = PlannerOptions(
+            planner=planner.planner,
+            max_planning_time_s=budget,
+            max_simplify_time_s=0.0,  # the explanation needs existence, not a pretty path
+            resolution_rad=planner.resolution_rad,
+            seed=planner.seed,
+        )
+        self.reservations = reservations
+        self.ik_cache = IkCache()
+
+    # ---- validity with an obstacle "removed" ---------------------------------------------------------
+    def validity(self, arm: str, ignore: frozenset[str] = frozenset()) -> Callable[[np.ndarray], bool]:
+        """q -> valid for `arm`, with the objects in `ignore` (symbols) treated as absent."""
+        w = self.world
+        bodies: set[str] = set()
+        for o in ignore:
+            bodies.update([o] if o in w.arms else w.bodies_of(o))
+        scene_fn = w.scene.validity_fn(arm, frozenset(bodies))
+        sweeps = [sv for sv in self.reservations() if sv.arm != arm and sv.arm not in ignore]
+        if not sweeps:
+            return scene_fn
+
+        def valid(q: np.ndarray) -> bool:
+            return scene_fn(q) and not any(sv.hits_arm(w, arm, q) for sv in sweeps)
+
+        return valid
+
+    def candidates(self, task: Task) -> set[str]:
+        """Objects that may be named as obstructions: other arms (with what they carry) and free movable objects."""
+        w = self.world
+        out = {a for a in w.arms if a != task.arm}
+        for s in w.movable_symbols():
+            if w.carrier_arm(w.main_body(s).name) is None and s != task.target:
+                out.add(s)
+        return out
+
+    def check_goal(self, task: Task, goal: SmpGoal, candidates: set[str]) -> GoalCheck:
+        w = self.world
+        mine = set(w.scene.arm_bodies(task.arm))
+        blockers: set[str] = set()
+        static: list[str] = []
+        self_hit = hits_target = False
+        for a, b in w.scene.colliding_pairs(task.arm, goal.q):
+            if a in mine and b in mine:
+                self_hit = True
+                continue
+            other = b if a in mine else a
+            # A body another arm carries moves with that arm: the arm is the obstacle to name (and move).
+            carrier = w.carrier_arm(other) if other in w.bodies else None
+            sym = carrier if carrier is not None else w.symbol_of(other)
+            if sym is not None and sym == task.target:
+                hits_target = True
+            elif sym is not None and sym in candidates:
+                blockers.add(sym)
+            else:
+                static.append(other)
+        for sv in self.reservations():
+            if sv.arm != task.arm and sv.hits_arm(w, task.arm, goal.q):
+                blockers.add(sv.arm)
+        return GoalCheck(goal, frozenset(blockers), tuple(sorted(set(static))), self_hit, hits_target)
+
+    def _plan(self, task: Task, goals: Sequence[np.ndarray], ignore: frozenset[str], options: PlannerOptions) -> PlanResult:
+        arm = self.world.arms[task.arm]
+        return plan_motion(self.validity(task.arm, ignore), self.world.arm_q(task.arm), list(goals), arm.lower, arm.upper, options)
+
+    # ---- INT --------------------------------------------------------------------------------------
+    def evaluate(self, task: Task) -> IntResult:
+        """INT(p, o1..on) on the world as it is now."""
+        t0 = time.perf_counter()
+        w = self.world
+        details: dict = {}
+
+        def done(ok: bool, facts: list[str], reason: str, plan: PlanResult | None = None) -> IntResult:
+            details["total_ms"] = (time.perf_counter() - t0) * 1e3
+            traj = None
+            path: tuple[np.ndarray, ...] = ()
+            if ok and plan is not None:
+                path = plan.path
+                traj = time_parameterise(path, w.arms[task.arm].vmax_rad_s)
+            return IntResult(ok, task, tuple(dict.fromkeys(facts)), path, traj, reason, details["total_ms"], details)
+
+        # Preconditions that are facts of the world, not of geometry.
+        if task.gripper is not None:
+            tool = w.tool_of(task.arm)
+            held = w.bodies[tool].symbol if tool else None
+            if held != task.gripper:
+                return done(False, [literal("att", task.arm, task.gripper, negated=True)],
+                            f"{task.gripper} is not locked on {task.arm} ({task.arm} holds {held or 'nothing'})")
+        if task.held is not None:
+            body = w.main_body(task.held).name
+            if w.carrier_arm(body) != task.arm:
+                return done(False, [literal("holding", task.arm, task.held, negated=True)], f"{task.arm} does not hold {task.held}")
+
+        q0 = w.arm_q(task.arm)
+        smp = smp_goals(w, task, self.rng, self.ik_cache)
+        details.update(ik_ms=smp.ik_ms, goal_poses=smp.poses, goals=len(smp.goals), unreachable_poses=smp.unreachable)
+        if not smp.goals:
+            return done(False, [literal("unreachable", task.pred.name, *task.obs_args)],
+                        f"no IK solution for any of the {smp.poses} goal pose(s) of {task}")
+        cands = self.candidates(task)
+        checks = [self.check_goal(task, g, cands) for g in smp.goals]
+        free = [c.goal.q for c in checks if c.free]
+        details["free_goals"] = len(free)
+        start_ok = self.validity(task.arm)(q0)
+        if not start_ok:
+            pairs = w.scene.colliding_pairs(task.arm, q0)
+            return done(False, [], f"{task.arm} is in collision where it stands: {pairs[:4]}")
+
+        plan: PlanResult | None = None
+        if free:
+            plan = self._plan(task, free, frozenset(), self.options)
+            details.update(plan_ms=plan.planning_ms, plan_status=str(plan.status), checks=plan.checks)
+            if plan.ok:
+                facts = [self._obs_some(task, o) for o in sorted(cands) if any(c.free_without(o) for c in checks)]
+                return done(True, facts, plan.reason, plan)
+
+        # No plan: explain. Obstacles named by the goals first, then the other arms (they may block the way).
+        t_explain = time.perf_counter()
+        facts: list[str] = []
+        tried: list[str] = []
+        named = sorted({o for c in checks for o in c.blockers if any(c2.free_without(o) for c2 in checks)})
+        others = sorted(a for a in cands if a in w.arms and a not in named) if free else []
+        for o in named + others:
+            goals_o = free + [c.goal.q for c in checks if c.free_without(o)]
+            res = self._plan(task, goals_o, frozenset((o,)), self.obs_options)
+            tried.append(o)
+            if not res.ok:
+                continue
+            if self._path_valid_with_all(task, res.path):
+                # The plan found ignoring o does not touch o: it is a plan, the first search just ran out of time.
+                details["rescued_by"] = o
+                return done(True, [], f"found while explaining ({res.reason})", res)
+            exact = all(o in c.blockers for c in checks)
+            facts.append(self._obs_some(task, o))
+            facts.append(literal("obsAll", o, task.pred.name, *task.obs_args, annotation=EXACT if exact else BOUNDED))
+        details.update(explain_ms=(time.perf_counter() - t_explain) * 1e3, explained=tried)
+        reason = self._reason(task, checks, plan, facts)
+        return done(False, facts, reason)
+
+    def _obs_some(self, task: Task, o: str) -> str:
+        return literal("obsSome", o, task.pred.name, *task.obs_args)
+
+    def _path_valid_with_all(self, task: Task, path: Sequence[np.ndarray]) -> bool:
+        valid = self.validity(task.arm)
+        fine = self.options.resolution_rad / self.options.verify_factor
+        return all(valid(q) for q in interpolate_path(path, fine))
+
+    def _reason(self, task: Task, checks: Sequence[GoalCheck], plan: PlanResult | None, facts: list[str]) -> str:
+        n = len(checks)
+        parts = []
+        static = sorted({s for c in checks for s in c.static})
+        n_static = sum(1 for c in checks if c.static)
+        if n_static:
+            parts.append(f"{n_static} of {n} goals collide with the static world ({', '.join(static[:5])})")
+        n_self = sum(1 for c in checks if c.self_collision)
+        if n_self:
+            parts.append(f"{n_self} of {n} goals put {task.arm} in self-collision")
+        n_target = sum(1 for c in checks if c.hits_target)
+        if n_target:
+            parts.append(f"{n_target} of {n} goals collide with the target {task.target}")
+        blockers = sorted({o for c in checks for o in c.blockers})
+        if blockers:
+            parts.append(f"goals blocked by {', '.join(blockers)}")
+        if plan is not None and not plan.ok:
+            parts.append(f"planner: {plan.status}: {plan.reason}")
+        if not facts and not parts:
+            parts.append("no plan found")
+        return "; ".join(parts)
+
+    def kind(self, symbol: str) -> ObjectKind:
+        return self.world.kind_of(symbol)
