@@ -207,8 +207,10 @@ class Interface:
         facts: list[str] = []
         tried: list[str] = []
         named = sorted({o for c in checks for o in c.blockers if any(c2.free_without(o) for c2 in checks)})
-        others = sorted(a for a in cands if a in w.arms and a not in named) if free else []
-        for o in named + others:
+        on_line = [o for o in self._line_blockers(task, free, cands) if o not in named] if free else []
+        others = sorted(a for a in cands if a in w.arms and a not in named and a not in on_line) if free else []
+        details["explain_candidates"] = named + on_line + others
+        for o in named + on_line + others:
             goals_o = free + [c.goal.q for c in checks if c.free_without(o)]
             res = self._plan(task, goals_o, frozenset((o,)), self.obs_options)
             tried.append(o)
@@ -224,6 +226,26 @@ class Interface:
         details.update(explain_ms=(time.perf_counter() - t_explain) * 1e3, explained=tried)
         reason = self._reason(task, checks, plan, facts)
         return done(False, facts, reason)
+
+    def _line_blockers(self, task: Task, free: Sequence[np.ndarray], cands: set[str], steps: int = 24) -> list[str]:
+        """Candidate obstacles met on the straight joint-space lines to the free goals (the plan a planner
+        ignoring every obstacle would return first): cheap suspects for paths, not only goals."""
+        w = self.world
+        q0 = w.arm_q(task.arm)
+        mine = set(w.scene.arm_bodies(task.arm))
+        found: dict[str, None] = {}
+        for g in free[:4]:
+            for i in range(1, steps):
+                q = q0 + (g - q0) * (i / steps)
+                for a, b in w.scene.colliding_pairs(task.arm, q):
+                    other = b if a in mine else a
+                    if other in mine:
+                        continue
+                    carrier = w.carrier_arm(other) if other in w.bodies else None
+                    sym = carrier if carrier is not None else w.symbol_of(other)
+                    if sym in cands:
+                        found.setdefault(sym)
+        return list(found)
 
     def _obs_some(self, task: Task, o: str) -> str:
         return literal("obsSome", o, task.pred.name, *task.obs_args)
