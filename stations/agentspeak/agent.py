@@ -34,15 +34,16 @@ NOT_HANDLER = False  # Frame.handles of an ordinary frame
 class Event:
     """A triggering event; ``intention`` is None for external events (a new intention)."""
 
-    __slots__ = ("kind", "lit", "intention", "tco", "handles", "cache")
+    __slots__ = ("kind", "lit", "intention", "tco", "handles", "cache", "key")
 
-    def __init__(self, kind: str, lit: Struct, intention, handles=NOT_HANDLER) -> None:
+    def __init__(self, kind: str, lit: Struct, intention, handles=NOT_HANDLER, key=None) -> None:
         self.kind = kind
         self.lit = lit
         self.intention = intention
         self.tco = False
         self.handles = handles
         self.cache = None
+        self.key = key
 
     def __repr__(self) -> str:
         return self.kind + to_str(self.lit)
@@ -383,8 +384,9 @@ class Agent:
 
     def _bel_event(self, kind: str, lit: Struct) -> None:
         # Like Jason, an event nothing could handle is not queued.
-        if (kind, lit.functor, len(lit.args), lit.neg) in self.plans:
-            self.events.append(Event(kind, lit, None))
+        key = (kind, lit.functor, len(lit.args), lit.neg)
+        if key in self.plans:
+            self.events.append(Event(kind, lit, None, NOT_HANDLER, key))
         if self._event_waiters:
             self._check_event_waiters(kind, lit)
 
@@ -419,7 +421,8 @@ class Agent:
         if it is not None and it.state >= DONE:
             return
         lit = ev.lit
-        plans = self.plans.get((ev.kind, lit.functor, len(lit.args), lit.neg))
+        key = ev.key
+        plans = self.plans.get(key if key is not None else (ev.kind, lit.functor, len(lit.args), lit.neg))
         if not plans:
             if ev.kind == ADD_ACH or ev.kind == ADD_TEST:
                 self._fail_event(ev, "no_relevant", f"no relevant plan for {ev.kind}{to_str(lit)}")
@@ -428,16 +431,20 @@ class Agent:
         chosen = None
         try:
             for plan in plans:
-                s: dict = {}
-                ok = True
-                for x, y in zip(plan.head.args, lit.args):
-                    if type(x) is Var and x not in s:
-                        s[x] = y
-                    elif not unify(x, y, s, None):
-                        ok = False
-                        break
-                if not ok:
-                    continue
+                hv = plan.head_vars
+                if hv is not None:
+                    s = dict(zip(hv, lit.args))
+                else:
+                    s = {}
+                    ok = True
+                    for x, y in zip(plan.head.args, lit.args):
+                        if type(x) is Var and x not in s:
+                            s[x] = y
+                        elif not unify(x, y, s, None):
+                            ok = False
+                            break
+                    if not ok:
+                        continue
                 if plan.head_annots:
                     from stations.agentspeak.unify import unify_annots
                     if not unify_annots(plan.head_annots, lit.annots, s, None):
@@ -755,15 +762,17 @@ class Agent:
             t = resolve(t, s)
             if type(t) is not Struct:
                 raise Fail("ia_failed", f"{to_str(t)} is not a goal", op)
+        elif not t.annots:
+            build = op.build
+            if build is not None:
+                g = Struct(t.functor, build(s), ANNOTS_SELF, t.neg)
+                if g.ground:
+                    return g
         if t.ground:
             if t.annots:
                 return t if _source_of(t) else Struct(t.functor, t.args, t.annots + ANNOTS_SELF, t.neg)
             return Struct(t.functor, t.args, ANNOTS_SELF, t.neg, True)
-        args = t.args
-        if len(args) == 1:
-            nargs = (resolve_fresh(args[0], s),)
-        else:
-            nargs = tuple([resolve_fresh(a, s) for a in args])
+        nargs = tuple([resolve_fresh(a, s) for a in t.args])
         annots = t.annots
         if annots:
             annots = tuple([resolve_fresh(a, s) for a in annots])
@@ -811,53 +820,47 @@ class Agent:
             return
         raise Fail("test_goal_failed", f"test goal ?{to_str(t)} failed", op)
 
-    def _bel_literal(self, term: Term, s: dict) -> Struct:
-        t = term
-        if type(t) is Var:
+    def _bel_literal(self, op, s: dict) -> Struct:
+        t = op.term
+        build = op.build
+        if build is None:
             t = resolve(t, s)
             if type(t) is not Struct:
-                raise Fail("ia_failed", f"{to_str(t)} is not a belief")
-        elif not t.ground:
+                raise Fail("ia_failed", f"{to_str(t)} is not a belief", op)
             args = t.args
-            if len(args) == 1:
-                a = args[0]
-                ta = type(a)
-                if ta is Var:
-                    a = s.get(a, a)
-                    if type(a) is not int:
-                        a = resolve(a, s)
-                else:
-                    a = resolve(a, s)
-                t = Struct(t.functor, (a,), tuple([resolve(x, s) for x in t.annots]) if t.annots else (), t.neg)
-            else:
-                t = resolve(t, s)
-        if not t.annots:
-            return Struct(t.functor, t.args, ANNOTS_SELF, t.neg)
-        if _source_of(t):
-            return t
-        return Struct(t.functor, t.args, t.annots + ANNOTS_SELF, t.neg)
+        else:
+            args = build(s)
+        annots = t.annots
+        if not annots:
+            return Struct(t.functor, args, ANNOTS_SELF, t.neg)
+        annots = tuple([resolve(a, s) for a in annots])
+        for a in annots:
+            if type(a) is Struct and a.functor == "source":
+                return Struct(t.functor, args, annots, t.neg)
+        return Struct(t.functor, args, annots + ANNOTS_SELF, t.neg)
 
-    def _add_bel_op(self, fr: Frame, term: Term, at_end: bool) -> None:
-        lit = self._bel_literal(term, fr.scope)
-        added = self.bb.add(lit, at_end)
+    def _add_bel_op(self, fr: Frame, op) -> None:
+        added = self.bb.add(self._bel_literal(op, fr.scope), op.at_end)
         if added is not None:
             self._bel_event(ADD_BEL, added)
 
-    def _del_bel_op(self, fr: Frame, term: Term) -> None:
+    def _del_bel_op(self, fr: Frame, op) -> None:
         s = fr.scope
-        t = resolve(term, s) if type(term) is not Struct or not term.ground else term
-        if type(t) is not Struct:
-            raise Fail("ia_failed", f"{to_str(t)} is not a belief")
-        remove = t.annots if t.annots else ANNOTS_SELF
-        key = (t.functor, len(t.args), t.neg)
-        if t.ground:
-            b = self.bb.get_ground(key, t.args)
+        t = op.term
+        if op.build is None:
+            t = resolve(t, s)
+            if type(t) is not Struct:
+                raise Fail("ia_failed", f"{to_str(t)} is not a belief", op)
+            args = t.args
         else:
-            b = None
-            for cand in self.bb.candidates(key, t.args[0] if t.args else None):
+            args = op.build(s)
+        key = (t.functor, len(args), t.neg)
+        b = self.bb.get_ground(key, args)
+        if b is None:
+            for cand in self.bb.candidates(key, args[0] if args else None):
                 trail: list = []
                 ok = True
-                for x, y in zip(t.args, cand.args):
+                for x, y in zip(args, cand.args):
                     if not unify(x, y, s, trail):
                         ok = False
                         break
@@ -865,24 +868,17 @@ class Agent:
                     b = cand
                     break
                 undo(s, trail, 0)
-        if b is None:
-            return
-        if t.annots:
-            remove = tuple(resolve(a, s) for a in t.annots)
+            if b is None:
+                return
+        remove = tuple([resolve(a, s) for a in t.annots]) if t.annots else ANNOTS_SELF
         removed = self.bb.remove_exact(b, remove)
         if removed is not None:
             self._bel_event(DEL_BEL, removed)
 
-    def _upd_bel_op(self, fr: Frame, term: Term) -> None:
-        lit = self._bel_literal(term, fr.scope)
-        key = (lit.functor, len(lit.args), lit.neg)
-        for cand in self.bb.candidates(key):
-            if SOURCE_SELF in cand.annots:
-                removed = self.bb.remove_exact(cand, ANNOTS_SELF)
-                if removed is not None:
-                    self._bel_event(DEL_BEL, removed)
-                break
-        added = self.bb.add(lit)
+    def _upd_bel_op(self, fr: Frame, op) -> None:
+        removed, added = self.bb.replace_self(self._bel_literal(op, fr.scope))
+        if removed is not None:
+            self._bel_event(DEL_BEL, removed)
         if added is not None:
             self._bel_event(ADD_BEL, added)
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-from stations.agentspeak.terms import Struct, Term, Var
+from stations.agentspeak.terms import ANNOTS_SELF, SOURCE_SELF, Struct, Term, Var
 
 
 class _Bucket:
@@ -98,12 +98,22 @@ class BeliefBase:
             g = self.groups[key] = _Group()
         b = g.bucket
         args = lit.args
-        old = b.get(args)
+        old = b.front.get(args)
         if old is None:
-            b.add(args, lit, at_end)
+            old = b.back.get(args)
+        if old is None:
+            if at_end:
+                b.back[args] = lit
+            else:
+                b.front[args] = lit
             self.count += 1
-            if g.by_first is not None or g.first_ok:
+            if g.by_first is not None:
                 self._index_add(g, lit, at_end)
+            elif g.first_ok and args:
+                a0 = args[0]
+                t0 = type(a0)
+                if not (t0 is int or t0 is str or t0 is float or (t0 is Struct and a0.ground)):
+                    g.first_ok = False
             return lit
         # merge annotations
         oa = old.annots
@@ -145,14 +155,20 @@ class BeliefBase:
         old = b.get(args)
         if old is None:
             return None
-        if annots_to_remove is None:
+        oa = old.annots
+        if annots_to_remove is None or oa == annots_to_remove:
             self._drop(g, args)
             return old
-        keep = tuple(a for a in old.annots if a not in annots_to_remove)
-        removed = tuple(a for a in old.annots if a in annots_to_remove)
-        if not removed:
+        keep = tuple([a for a in oa if a not in annots_to_remove])
+        if len(keep) == len(oa):
             return None
-        if not any(type(a) is Struct and a.functor == "source" for a in keep):
+        removed = tuple([a for a in oa if a in annots_to_remove])
+        has_source = False
+        for a in keep:
+            if type(a) is Struct and a.functor == "source":
+                has_source = True
+                break
+        if not has_source:
             self._drop(g, args)
             return old
         merged = Struct(old.functor, old.args, keep, old.neg)
@@ -186,11 +202,39 @@ class BeliefBase:
             v = b.back.get(args)
         return v
 
+    def replace_self(self, lit: Struct) -> tuple[Struct | None, Struct | None]:
+        """Jason's ``-+lit``: drop source(self) from the first belief of lit's group that has it,
+        then add ``lit`` at the front. Returns (removed, added), each None when nothing changed."""
+        key = (lit.functor, len(lit.args), lit.neg)
+        g = self.groups.get(key)
+        removed = None
+        if g is not None:
+            b = g.bucket
+            found = None
+            if b.front:
+                for v in reversed(b.front.values()):
+                    if SOURCE_SELF in v.annots:
+                        found = v
+                        break
+            if found is None and b.back:
+                for v in b.back.values():
+                    if SOURCE_SELF in v.annots:
+                        found = v
+                        break
+            if found is not None:
+                removed = self.remove_exact(found, ANNOTS_SELF)
+        return removed, self.add(lit)
+
     def candidates(self, key: tuple, first: Term = None) -> list:
         """Beliefs of one group in Jason order, narrowed by a bound first argument when possible."""
         g = self.groups.get(key)
         if g is None:
             return []
+        if first is None or not g.first_ok:
+            b = g.bucket
+            if not b.front:
+                return list(b.back.values())
+            return b.values()
         if first is not None and type(first) is not Var and g.first_ok and len(g.bucket) >= FIRST_INDEX_MIN:
             fk = _index_key(first)
             if fk is not None:

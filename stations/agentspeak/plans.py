@@ -37,7 +37,7 @@ class Plan:
     """A compiled plan: trigger kind and literal, context query, body ops, label and flags."""
 
     __slots__ = ("label", "kind", "head", "context", "body", "atomic", "loc", "text", "key",
-                 "head_annots", "fast_ctx")
+                 "head_annots", "head_vars")
 
     def __init__(self, label, kind, head, context, body, loc, text) -> None:
         self.label = label
@@ -51,7 +51,10 @@ class Plan:
         self.head_annots = head.annots
         self.atomic = label is not None and any(
             type(a) is Struct and a.functor == "atomic" and not a.args for a in label.annots)
-        self.fast_ctx = None
+        # distinct variables only: the head unifies by building a dict
+        args = head.args
+        simple = all(type(a) is Var and a.name != "_" for a in args) and len(set(map(id, args))) == len(args)
+        self.head_vars = tuple(args) if simple else None
 
     @property
     def name(self) -> str:
@@ -99,15 +102,21 @@ class Op:
         return self.term if self.term is not None else atom("true")
 
 
+def _builder(term):
+    from stations.agentspeak.build import args_builder
+    return args_builder(term) if type(term) is Struct else None
+
+
 class AchieveOp(Op):
     """``!g``: post +!g for this intention (tail call when it is the plan's last formula)."""
 
-    __slots__ = ("last",)
+    __slots__ = ("last", "build")
 
     def __init__(self, term, loc, last: bool) -> None:
         self.term = term
         self.loc = loc
         self.last = last
+        self.build = _builder(term)
 
     def run(self, ag, it, fr):
         ag._achieve(it, fr, self)
@@ -116,11 +125,12 @@ class AchieveOp(Op):
 class AchieveNewOp(Op):
     """``!!g``: post +!g as a new intention; this one goes on."""
 
-    __slots__ = ()
+    __slots__ = ("build",)
 
     def __init__(self, term, loc) -> None:
         self.term = term
         self.loc = loc
+        self.build = _builder(term)
 
     def run(self, ag, it, fr):
         ag._achieve_new(fr, self)
@@ -140,39 +150,42 @@ class TestOp(Op):
 
 
 class AddBelOp(Op):
-    __slots__ = ("at_end",)
+    __slots__ = ("at_end", "build")
 
     def __init__(self, term, loc, at_end: bool) -> None:
         self.term = term
         self.loc = loc
         self.at_end = at_end
+        self.build = _builder(term)
 
     def run(self, ag, it, fr):
-        ag._add_bel_op(fr, self.term, self.at_end)
+        ag._add_bel_op(fr, self)
         fr.pc += 1
 
 
 class DelBelOp(Op):
-    __slots__ = ()
+    __slots__ = ("build",)
 
     def __init__(self, term, loc) -> None:
         self.term = term
         self.loc = loc
+        self.build = _builder(term)
 
     def run(self, ag, it, fr):
-        ag._del_bel_op(fr, self.term)
+        ag._del_bel_op(fr, self)
         fr.pc += 1
 
 
 class UpdBelOp(Op):
-    __slots__ = ()
+    __slots__ = ("build",)
 
     def __init__(self, term, loc) -> None:
         self.term = term
         self.loc = loc
+        self.build = _builder(term)
 
     def run(self, ag, it, fr):
-        ag._upd_bel_op(fr, self.term)
+        ag._upd_bel_op(fr, self)
         fr.pc += 1
 
 

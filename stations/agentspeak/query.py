@@ -13,7 +13,7 @@ from typing import Any
 
 from stations.agentspeak.errors import AslError, AslEvalError
 from stations.agentspeak.terms import (FALSE, TRUE, Cons, Expr, PlanTerm, Struct, Term, Var,
-                                       format_number, to_str)
+                                       _all_ground, format_number, to_str)
 from stations.agentspeak.unify import deref, resolve, resolve_fresh, undo, unify, unify_annots
 
 _ONE = (None,)
@@ -219,12 +219,14 @@ class QUniv(Query):
 class QLit(Query):
     """A belief (or rule, or evaluable predicate) look-up."""
 
-    __slots__ = ("lit", "key", "ekey")
+    __slots__ = ("lit", "key", "ekey", "build")
 
     def __init__(self, lit: Struct) -> None:
+        from stations.agentspeak.build import args_builder
         self.lit = lit
         self.key = (lit.functor, len(lit.args), lit.neg)
         self.ekey = (lit.functor, len(lit.args))
+        self.build = args_builder(lit)
 
     def solve(self, ag, s, trail):
         lit = self.lit
@@ -237,18 +239,8 @@ class QLit(Query):
             args = lit.args
             ground = True
         else:
-            args = tuple([resolve(a, s) for a in lit.args])
-            ground = True
-            for a in args:
-                ta = type(a)
-                if ta is int or ta is str or ta is float:
-                    continue
-                if ta is Struct and a.ground:
-                    continue
-                if ta is tuple and _tuple_ground(a):
-                    continue
-                ground = False
-                break
+            args = self.build(s)
+            ground = _all_ground(args)
         rules = ag.rules.get(self.key) if ag.rules else None
         if ground and not rules:
             b = bb.get_ground(self.key, args)
@@ -266,6 +258,19 @@ class QLit(Query):
         if pa:
             pa = tuple([resolve(a, s) for a in pa])
         cands = ag.bb.candidates(self.key, args[0] if args else None)
+        if len(args) == 1 and not pa and type(args[0]) is Var:
+            x = args[0]
+            for b in cands:
+                y = b.args[0]
+                if y is x:
+                    yield None
+                    continue
+                s[x] = y
+                trail.append(x)
+                yield None
+                del s[x]
+                trail.pop()
+            cands = ()
         for b in cands:
             mark = len(trail)
             ok = True

@@ -95,11 +95,14 @@ class MultiAgentSystem:
             if max_cycles is not None and n >= max_cycles:
                 return RunResult(RunStatus.CYCLE_LIMIT, n)
             work = False
+            stop = False
             for ag in agents:
                 if ag.step():
                     work = True
+                    if ag.stop_requested:
+                        stop = True
             n += 1
-            if any(ag.stop_requested for ag in agents):
+            if stop:
                 return RunResult(RunStatus.STOPPED, n)
             if timeout_s is not None and (n & 1023) == 0 and time.monotonic() - start > timeout_s:
                 return RunResult(RunStatus.TIMEOUT, n)

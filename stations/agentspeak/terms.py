@@ -40,7 +40,16 @@ class Struct:
         self.annots = annots
         self.neg = neg
         if ground is None:
-            ground = _all_ground(args) and (not annots or _all_ground(annots))
+            ground = True
+            for a in args:
+                t = type(a)
+                if t is int or t is str or t is float or (t is Struct and a.ground):
+                    continue
+                if not _ground_other(a):
+                    ground = False
+                    break
+            if ground and annots and annots is not ANNOTS_SELF:
+                ground = _all_ground(annots)
         self.ground = ground
         self._hash = None
 
@@ -166,6 +175,13 @@ def source_annots(name: str) -> tuple:
     if t is None:
         t = _source_cache[name] = (Struct("source", (atom(name),), (), False, True),)
     return t
+
+
+def _ground_other(a) -> bool:
+    t = type(a)
+    if t is tuple:
+        return _all_ground(a)
+    return t is PlanTerm
 
 
 def _all_ground(items: tuple) -> bool:
