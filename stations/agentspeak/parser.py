@@ -87,6 +87,7 @@ class Parser:
     # -- program -----------------------------------------------------------------------------
     def parse_program(self) -> ast.Program:
         prog = ast.Program(self.file)
+        lex_lines = {d.loc.line for d in self.diagnostics}
         try:
             while self.tok.kind != "eof":
                 start = self.pos
@@ -94,7 +95,10 @@ class Parser:
                 try:
                     self.clause(prog)
                 except _ParseError as e:
-                    self.report(e.diag)
+                    first_line = self.toks[start].line
+                    # an error that follows a lexical error of the same clause is its echo
+                    if not any(first_line <= ln <= e.diag.loc.line for ln in lex_lines):
+                        self.report(e.diag)
                     self.recover(start)
         except _TooMany:
             pass
@@ -106,12 +110,26 @@ class Parser:
             raise _TooMany()
 
     def recover(self, start: int) -> None:
-        """Skip to just after the next clause-ending '.' (outside brackets)."""
+        """Resume at the next clause: the first token in column 1 on a later line than the
+        clause's start (clauses usually start there), or after the next '.' outside brackets."""
+        start_line = self.toks[start].line
+        for k in range(start + 1, len(self.toks)):
+            t = self.toks[k]
+            if t.kind == "eof":
+                break
+            if t.col == 1 and t.line > start_line:
+                # only jump back if no clause-ending '.' at depth 0 comes first
+                if self._end_before(start, k) is None:
+                    self.pos = k
+                    return
+                break
         if self.pos == start:
             self.advance()
         depth = 0
         while self.tok.kind != "eof":
             t = self.tok
+            if t.col == 1 and t.line > start_line and self.pos > start and depth > 0:
+                return
             if t.kind == "punct" and t.value in "([{":
                 depth += 1
             elif t.kind == "punct" and t.value in ")]}":
@@ -120,6 +138,18 @@ class Parser:
                 self.advance()
                 return
             self.advance()
+
+    def _end_before(self, start: int, stop: int) -> int | None:
+        depth = 0
+        for k in range(start, stop):
+            t = self.toks[k]
+            if t.kind == "punct" and t.value in "([{":
+                depth += 1
+            elif t.kind == "punct" and t.value in ")]}":
+                depth = max(0, depth - 1)
+            elif t.kind == "end" and depth == 0:
+                return k
+        return None
 
     def clause(self, prog: ast.Program) -> None:
         t = self.tok

@@ -1,0 +1,116 @@
+"""Run or check AgentSpeak programs in one process.
+
+`geobdi agents run FILE.asl [FILE2.asl ...]`: each file is an agent named after its stem; they run
+until every agent is idle or a limit is reached. `.print` lines go to stdout, warnings to stderr.
+Exit codes: 0 all idle (or .stopMAS), 1 parse error, 3 limit (--max-cycles / --timeout).
+`geobdi agents check FILE.asl ...`: parse and report every error; exit 1 when there is one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="agents_command", metavar="{run,check}")
+    sub.required = True
+    run_p = sub.add_parser("run", help="run agents until all are idle")
+    run_p.add_argument("files", nargs="+", metavar="FILE.asl")
+    run_p.add_argument("--max-cycles", type=int, default=None, metavar="N",
+                       help="stop (exit 3) after N reasoning cycles of every agent")
+    run_p.add_argument("--timeout", type=float, default=None, metavar="S",
+                       help="stop (exit 3) after S seconds of wall-clock time")
+    run_p.add_argument("--seed", type=int, default=0, help="seed of .random (default 0)")
+    check_p = sub.add_parser("check", help="parse programs and report every error")
+    check_p.add_argument("files", nargs="+", metavar="FILE.asl")
+
+
+def _read(path: str) -> str | None:
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        print(f"{path}: error: cannot read: {exc.strerror or exc}", file=sys.stderr)
+        return None
+
+
+def _check(args: argparse.Namespace) -> int:
+    from stations.agentspeak.parser import check_program
+    bad = 0
+    for f in args.files:
+        text = _read(f)
+        if text is None:
+            bad += 1
+            continue
+        diags = check_program(text, f)
+        for d in diags:
+            print(d.format(), file=sys.stderr)
+        if diags:
+            bad += 1
+            print(f"{f}: {len(diags)} error(s)", file=sys.stderr)
+        else:
+            print(f"{f}: ok")
+    return 1 if bad else 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from stations.agentspeak.errors import AslSyntaxError
+    from stations.agentspeak.parser import check_program
+    from stations.agentspeak.runtime import MultiAgentSystem, RunStatus, compile_source
+
+    programs = []
+    failed = False
+    names: set[str] = set()
+    for f in args.files:
+        text = _read(f)
+        if text is None:
+            failed = True
+            continue
+        diags = check_program(text, f)
+        if diags:
+            for d in diags:
+                print(d.format(), file=sys.stderr)
+            failed = True
+            continue
+        name = Path(f).stem
+        if name in names:
+            print(f"{f}: error: a second agent named '{name}'", file=sys.stderr)
+            failed = True
+            continue
+        names.add(name)
+        try:
+            programs.append((name, compile_source(text, f)))
+        except AslSyntaxError as exc:
+            print(str(exc), file=sys.stderr)
+            failed = True
+    if failed:
+        return 1
+
+    def out(line: str) -> None:
+        sys.stdout.write(line + "\n")
+
+    def warn(line: str) -> None:
+        sys.stdout.flush()
+        sys.stderr.write("warning: " + line + "\n")
+        sys.stderr.flush()
+
+    mas = MultiAgentSystem(seed=args.seed, out=out, warn=warn)
+    for name, prog in programs:
+        mas.add_agent(name, prog)
+    result = mas.run(max_cycles=args.max_cycles, timeout_s=args.timeout)
+    sys.stdout.flush()
+    if result.status == RunStatus.CYCLE_LIMIT:
+        print(f"geobdi agents: stopped at the cycle limit ({result.cycles} cycles)", file=sys.stderr)
+        return 3
+    if result.status == RunStatus.TIMEOUT:
+        print(f"geobdi agents: stopped at the time limit ({args.timeout} s, {result.cycles} cycles)",
+              file=sys.stderr)
+        return 3
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.agents_command == "check":
+        return _check(args)
+    return _run(args)
