@@ -69,8 +69,12 @@ def anchor_pose(pose: np.ndarray, shape: Shape, anchor: str) -> np.ndarray:
     out = np.eye(4)
     # The top along world z, whatever the body's tilt; keep the body's heading (yaw) so goals turn with it.
     z_world = np.abs(pose[:3, :3].T @ np.array([0.0, 0.0, 1.0]))
-    extents = {"box": np.array(shape.size) / 2.0, "cylinder": np.array([shape.size[0], shape.size[0], shape.size[1] / 2.0]),
-               "sphere": np.array([shape.size[0]] * 3)}[shape.kind]
+    if shape.kind == "box":
+        extents = np.array(shape.size) / 2.0
+    elif shape.kind == "cylinder":
+        extents = np.array([shape.size[0], shape.size[0], shape.size[1] / 2.0])
+    else:
+        extents = np.array([shape.size[0]] * 3)
     top = float(z_world @ extents)
     yaw = float(np.arctan2(pose[1, 0], pose[0, 0]))
     out[:3, :3] = from_xyz_rpy((0, 0, 0), (0, 0, yaw))[:3, :3]

@@ -1,0 +1,217 @@
+"""Geometry-server benchmark on the default cell (in-process): INT latency per predicate, planning, obsSome/obsAll, IK, checks; prints JSON.
+
+Run from the repository root: `python benchmarks/bench_geometry.py [--quick]`.
+The query set and the statistics are transport-independent: `run_queries(ask, queries)` takes any
+`ask(request) -> reply` callable, so the same queries can be sent through the Zenoh server
+(e.g. `ask = lambda req: client.ask(req)`) and compared with `overhead(in_process, over_zenoh)`.
+Times: time.perf_counter around each call, wall-clock milliseconds; the machine is shared, so read
+them as orders of magnitude.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import statistics
+import sys
+import time
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from geometry_server.service import GeometryService  # noqa: E402
+from geometry_server.transforms import from_xyz_rpy_deg  # noqa: E402
+
+Ask = Callable[[dict], dict]
+
+
+def percentile(values: list[float], p: float) -> float | None:
+    return float(np.percentile(values, p)) if values else None
+
+
+def summary_ms(values: Iterable[float]) -> dict[str, Any]:
+    v = [float(x) for x in values]
+    return {"n": len(v), "p50": percentile(v, 50), "p90": percentile(v, 90), "p99": percentile(v, 99),
+            "max": max(v) if v else None}
+
+
+def run_queries(ask: Ask, queries: list[dict]) -> dict[str, Any]:
+    """Send each query, time it; per predicate: latency p50/p90/p99, success rate, planner and explanation times."""
+    per: dict[str, dict[str, list]] = {}
+    for q in queries:
+        t0 = time.perf_counter()
+        r = ask(q)
+        ms = (time.perf_counter() - t0) * 1e3
+        key = q.get("pred") or q["kind"]
+        d = per.setdefault(key, {"ms": [], "ok": [], "plan_ms": [], "explain_ms": [], "ik_ms": [], "errors": [], "obs": []})
+        d["ms"].append(ms)
+        d["ok"].append(bool(r.get("ok")))
+        if r.get("error"):
+            d["errors"].append(r["error"])
+        det = (r.get("details") or r.get("extra", {}).get("details") or {})
+        if "plan_ms" in det:
+            d["plan_ms"].append(det["plan_ms"])
+        if "explain_ms" in det:
+            d["explain_ms"].append(det["explain_ms"])
+        if "ik_ms" in det:
+            d["ik_ms"].append(det["ik_ms"])
+        if any(f.startswith(("obsAll", "obsSome")) for f in r.get("facts", ())):
+            d["obs"].append(ms)
+    out = {}
+    for key, d in per.items():
+        out[key] = {
+            "queries": len(d["ms"]),
+            "success_rate": sum(d["ok"]) / len(d["ok"]),
+            "latency_ms": summary_ms(d["ms"]),
+            "planner_ms": summary_ms(d["plan_ms"]),
+            "ik_ms": summary_ms(d["ik_ms"]),
+            "explain_ms": summary_ms(d["explain_ms"]),
+            "with_obs_facts_ms": summary_ms(d["obs"]),
+            "errors": len(d["errors"]),
+        }
+    return out
+
+
+def overhead(in_process: dict[str, Any], remote: dict[str, Any]) -> dict[str, float | None]:
+    """p50 latency ratio remote / in-process per predicate (target <= 1.15)."""
+    out = {}
+    for key, a in in_process.items():
+        b = remote.get(key)
+        pa, pb = a["latency_ms"]["p50"], (b or {}).get("latency_ms", {}).get("p50")
+        out[key] = None if not pa or pb is None else pb / pa
+    return out
+
+
+def default_queries(n_per_pred: int = 50) -> list[dict]:
+    """INT queries on the default cell, in the start state; a mix of reachable, unreachable and slot targets."""
+    k1_targets = ["gr1", "gr2", "gr3", "gr4", "slot5", "slot6", "fix1", "pc", "conveyor", "home", "over_rack", "ws2"]
+    k2_targets = ["gr1", "gr2", "gr3", "gr4", "slot5", "slot6", "fix2", "pc", "conveyor", "home", "over_rack", "ws1"]
+    parts = ["pc", "leaf1", "leaf2", "pin", "ball1", "ball2", "ball3", "spring1", "spring2", "spring3", "retainer"]
+    qs: list[dict] = []
+    for i in range(n_per_pred):
+        arm, targets = ("k1", k1_targets) if i % 2 == 0 else ("k2", k2_targets)
+        qs.append({"kind": "int", "pred": "canMov", "args": [arm, "curr", targets[(i // 2) % len(targets)]]})
+    for i in range(n_per_pred):
+        arm, gr = ("k1", "gr5") if i % 2 == 0 else ("k2", "gr6")
+        qs.append({"kind": "int", "pred": "canMovGr", "args": [arm, gr, "curr", parts[(i // 2) % len(parts)]]})
+    return qs
+
+
+def place_queries(n: int = 50) -> list[dict]:
+    targets = ["fix1", "pc", "conveyor", "ws1", "fix2"]
+    return [{"kind": "int", "pred": "canPlace", "args": ["k1", "retainer", "curr", targets[i % len(targets)]]} for i in range(n)]
+
+
+def hold_retainer(service: GeometryService) -> None:
+    """Bench set-up: k1 holds the retainer in gr5 (placed under the fingers directly, no motion)."""
+    w = service.world
+    with w.lock:
+        tool = w.arms["k1"].tool_pose(w.arm_q("k1"))
+        w.detach("retainer")
+        w.set_body_pose("retainer", tool @ from_xyz_rpy_deg((0, 0, 0.123), (180, 0, 0)))
+        w.attach("retainer", "gr5")
+
+
+def obstruction_queries(service: GeometryService, n: int = 50) -> dict[str, Any]:
+    """k2 parked over slot 1 (obsAll exact) and over slot 6 (obsSome, plan found): time of INT with explanations."""
+    out = {}
+    for label, target in (("k2_over_slot1", "gr1"), ("k2_over_slot6", "slot6")):
+        s = GeometryService.from_config(None, seed=0, speed_factor=1000.0)
+        s.handle({"kind": "act", "pred": "canMov", "args": ["k2", "curr", target]})
+        qs = [{"kind": "int", "pred": "canMov", "args": ["k1", "curr", "gr1"]} for _ in range(n)]
+        stats = run_queries(s.handle, qs)["canMov"]
+        stats["facts"] = s.handle(qs[0])["facts"]
+        out[label] = stats
+    return out
+
+
+def coll_times(service: GeometryService, n: int = 20) -> dict[str, Any]:
+    out = {}
+    for pair in (("k1", "k2"), ("k2", "fix1"), ("k1", "gr1")):
+        ms = []
+        statuses = set()
+        for _ in range(n):
+            t0 = time.perf_counter()
+            r = service.handle({"kind": "facts", "pred": "coll", "args": list(pair)})
+            ms.append((time.perf_counter() - t0) * 1e3)
+            statuses.add(r["status"])
+        out["coll(%s,%s)" % pair] = {"ms": summary_ms(ms), "status": sorted(statuses)}
+    return out
+
+
+def checks_on_default_cell(service: GeometryService, n: int = 3000) -> dict[str, Any]:
+    w = service.world
+    rng = np.random.default_rng(7)
+    arm = w.arms["k1"]
+    qs = [arm.random_q(rng) for _ in range(n)]
+    free = [q for q in qs if w.scene.is_valid("k1", q)]
+    fn = w.scene.validity_fn("k1")
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for q in free:
+            fn(q)
+        best = min(best, (time.perf_counter() - t0) / max(1, len(free)))
+    return {"free_configurations": len(free), "us_per_check": best * 1e6, "checks_per_s": 1.0 / best,
+            "bodies_in_cell": len(w.bodies)}
+
+
+def engine_figures(quick: bool) -> dict[str, Any]:
+    """G1's engine benchmark (scaling with 10/100/1000 obstacles, IK), when present."""
+    try:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import bench_engine as be  # type: ignore[import-not-found]
+    except Exception as exc:  # noqa: BLE001 - optional
+        return {"available": False, "why": str(exc)}
+    arms = be.load_arms()
+    out: dict[str, Any] = {"available": True}
+    out["scaling"] = be.measure_scaling(arms, n_q=300 if quick else 2000, repeats=2 if quick else 5)
+    out["ik"] = be.measure_ik(arms[0], n=30 if quick else 100)
+    return out
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    n = 50
+    t_build = time.perf_counter()
+    service = GeometryService.from_config(None, seed=0, speed_factor=1000.0)
+    build_ms = (time.perf_counter() - t_build) * 1e3
+    queries = default_queries(n)
+    # the same queries twice: the first pass pays IK (cold), the second hits the IK cache (warm)
+    cold = run_queries(service.handle, queries)
+    warm = run_queries(service.handle, queries)
+    hold_retainer(service)
+    place = run_queries(service.handle, place_queries(n))
+    result = {
+        "machine": {"python": platform.python_version(), "platform": platform.platform()},
+        "cell": {"build_ms": build_ms, "bodies": len(service.world.bodies), "arms": list(service.world.arms)},
+        "int_cold_ik": cold,
+        "int_warm_ik": warm | place,
+        "targets": {
+            "canMov_planner_p50_ms": warm["canMov"]["planner_ms"]["p50"],
+            "canMov_planner_p50_target_ms": 20.0,
+        },
+        "obstruction": obstruction_queries(service, 20 if quick else n),
+        "coll": coll_times(service, 5 if quick else 20),
+        "checks_default_cell_k1": checks_on_default_cell(service, 1000 if quick else 3000),
+        "engine": engine_figures(quick),
+        "physical_floor_us": {"fcl_box_box": 0.44, "pinocchio_fk": 0.5},
+    }
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (CI smoke run)")
+    args = parser.parse_args(argv)
+    print(json.dumps(run(quick=args.quick), indent=2, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
