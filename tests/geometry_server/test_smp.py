@@ -117,3 +117,13 @@ def test_trailing_nulls_pad_to_the_largest_arity(world: World) -> None:
     task = parse_task(world, "canMov", ["k1", "curr", "gr1", "null"])
     assert task.args == ("k1", "curr", "gr1") and task.obs_args == ["k1", "gr1"]
     assert parse_task(world, "canMovGr", ["k1", "null", "curr", "pc"]).gripper == "gr5"
+
+
+@pytest.mark.parametrize("part", ["ball1", "spring1", "pin", "leaf1", "retainer"])
+def test_every_part_shape_has_grasp_poses_above_its_top(world: World, part: str) -> None:
+    poses = smp_poses(world, parse_task(world, "canMovGr", ["k1", "gr5", "curr", part]))
+    top = anchor_pose(world.pose_of(part), world.bodies[part].shape, "top")
+    tcp = world.config.catalog.types["two_finger"].tcp_pose
+    assert len(poses) == 4
+    for p, _ in poses:
+        assert np.allclose((p @ tcp)[:3, 3], top[:3, 3] + [0, 0, 0.003])
