@@ -16,7 +16,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `geobdi geometry`."""
     parser.add_argument("--config", type=Path, default=DEFAULT_CELL_CONFIG, help="the cell config (TOML)")
     add_config_arguments(parser)
-    parser.add_argument("--seed", type=int, default=None, help="planner and IK seed (default: the config's)")
+    parser.add_argument("--seed", type=int, default=0, help="planner and IK seed (same seed, same plans)")
     parser.add_argument("--speed-factor", type=float, default=1.0,
                         help="simulated motions run this many times faster than real time")
     parser.add_argument("--workers", type=int, default=4, help="requests served at once")

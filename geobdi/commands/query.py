@@ -64,9 +64,7 @@ def run(args: argparse.Namespace) -> int:
         doc.update(reply.extra)
         print(json.dumps(doc))
     else:
-        if reply.error:
-            print(f"error: {reply.error}")
-        else:
+        if not reply.error:
             print("true" if reply.ok else "false")
             for fact in reply.facts:
                 print(f"  {fact}")
@@ -77,7 +75,6 @@ def run(args: argparse.Namespace) -> int:
                       f"{(reply.plan.get('times') or [0])[-1]:.2f} s")
             print(f"  planning: {reply.planning_ms:.1f} ms")
     if reply.error:
-        if not args.json:
-            print(f"geobdi query: {reply.error}", file=sys.stderr)
+        print(f"geobdi query: {reply.error}", file=sys.stderr)
         return 2
     return 0 if reply.ok else 1

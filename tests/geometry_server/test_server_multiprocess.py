@@ -1,0 +1,110 @@
+"""The geometry server in its own process, asked by other processes over a real router."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import zenoh
+
+from bus import codec, keys
+from bus.config import BusOptions
+from bus.messages import GeometryAudit, GeometryReply, GeometryRequest
+from bus.presence import PresenceWatch
+from bus.session import Bus, open_session
+from geometry_server.client import GeometryClient, GeometryUnavailable
+from geobdi.supervise import geobdi_command
+from tests.conftest import run_geobdi
+
+CELL = "geo"
+
+
+def _start_server(procs, router) -> None:
+    procs.start("geometry", geobdi_command("geometry", *router.flags(CELL), "--speed-factor", "20"))
+    with open_session(BusOptions(cell=CELL, connect=(router.endpoint,))) as s:
+        watch = PresenceWatch(s, CELL).setup()
+        try:
+            watch.wait_for([("geometry", "server")], timeout_s=60)
+        finally:
+            watch.shutdown()
+
+
+def test_query_from_another_process(procs, router) -> None:
+    _start_server(procs, router)
+    res = run_geobdi("query", "canMov", "k1", "curr", "gr1", "--json", *router.flags(CELL))
+    assert res.returncode == 0, res.stderr + procs.output("geometry")
+    doc = json.loads(res.stdout)
+    assert doc["ok"] is True
+    assert len(doc["plan"]["waypoints"]) >= 2 and len(doc["plan"]["waypoints"]) == len(doc["plan"]["times"])
+    assert all(len(q) == 6 for q in doc["plan"]["waypoints"])
+    assert doc["planning_ms"] > 0
+
+    res = run_geobdi("query", "canFly", "k1", *router.flags(CELL))
+    assert res.returncode == 2
+    assert "unknown predicate 'canFly'" in res.stderr
+
+    res = run_geobdi("query", "canMov", "k1", "curr", *router.flags(CELL))  # wrong arity
+    assert res.returncode == 2 and "canMov" in res.stderr
+
+
+def test_bad_payloads_get_error_replies_and_audit_holds_everything(procs, router) -> None:
+    _start_server(procs, router)
+    with open_session(BusOptions(cell=CELL, connect=(router.endpoint,))) as s:
+        audits: list[GeometryAudit] = []
+        lock = threading.Lock()
+
+        def on_audit(sample: zenoh.Sample) -> None:
+            env = codec.decode(str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding))
+            with lock:
+                audits.append(env.message)
+
+        sub = s.declare_subscriber(keys.geometry_audit(CELL), on_audit)
+        time.sleep(0.3)
+        # not msgpack at all
+        replies = list(s.get(keys.geometry_int(CELL), payload=b"\xc1 junk",
+                             encoding=zenoh.Encoding("application/msgpack;GeometryRequest/1"), timeout=10))
+        assert len(replies) == 1 and replies[0].ok is not None
+        env = codec.decode("r", replies[0].ok.payload.to_bytes(), str(replies[0].ok.encoding))
+        assert isinstance(env.message, GeometryReply) and env.message.ok is False
+        assert keys.geometry_int(CELL) in env.message.error and "not msgpack" in env.message.error
+
+        bus = Bus(s, CELL)
+        client = GeometryClient(bus, requester="test")
+        # unknown object, then a good query: the server is still serving
+        bad = client.ask(GeometryRequest("int", "canMov", ("k1", "curr", "nothing")))
+        assert not bad.ok and "unknown object 'nothing'" in bad.error
+        good = client.ask(GeometryRequest("int", "canMov", ("k1", "curr", "gr1")))
+        assert good.ok and good.plan is not None
+
+        # several agents at once
+        futs = [client.ask_async(GeometryRequest("int", "canMov", (arm, "curr", tool)))
+                for arm, tool in [("k1", "gr1"), ("k2", "gr4"), ("k1", "gr2"), ("k2", "gr4")]]
+        results = [f.result(60) for f in futs]
+        assert all(r.error == "" for r in results)
+        assert any(r.ok for r in results)
+
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            with lock:
+                if len(audits) >= 7:
+                    break
+            time.sleep(0.05)
+        sub.undeclare()
+        bus.close()
+    with lock:
+        assert len(audits) == 7
+        assert any(a.request.get("undecodable") for a in audits)
+        assert any(a.request.get("args") == ["k1", "curr", "nothing"] and a.reply["ok"] is False for a in audits)
+        assert all(a.duration_ns >= 0 for a in audits)
+
+
+def test_no_server_is_a_clear_error(router) -> None:
+    with open_session(BusOptions(cell="empty", connect=(router.endpoint,))) as s:
+        bus = Bus(s, "empty")
+        fut = GeometryClient(bus).ask_async(GeometryRequest("int", "canMov", ("k1", "curr", "gr1")), timeout_s=2)
+        try:
+            fut.result(10)
+            raise AssertionError("expected GeometryUnavailable")
+        except GeometryUnavailable as exc:
+            assert "no geometry server answers on cell/empty/geometry/int" in str(exc)
