@@ -425,7 +425,7 @@ class Agent:
         plans = self.plans.get(key if key is not None else (ev.kind, lit.functor, len(lit.args), lit.neg))
         if not plans:
             if ev.kind == ADD_ACH or ev.kind == ADD_TEST:
-                self._fail_event(ev, "no_relevant", f"no relevant plan for {ev.kind}{to_str(lit)}")
+                self._fail_event(ev, "no_relevant", f"no relevant plan for {ev.kind}{to_str(lit.without_annots())}")
             return
         self._eval_cache = ev.cache
         chosen = None
@@ -471,7 +471,9 @@ class Agent:
             return
         self._eval_cache = None
         if chosen is None:
-            self._fail_event(ev, "no_applicable", f"no applicable plan for {ev.kind}{to_str(lit)}")
+            if ev.kind == ADD_BEL or ev.kind == DEL_BEL:
+                return  # as Jason: a belief event without an applicable plan is dropped quietly
+            self._fail_event(ev, "no_applicable", f"no applicable plan for {ev.kind}{to_str(lit.without_annots())}")
             return
         if it is None:
             it = self._new_intention()
@@ -679,12 +681,15 @@ class Agent:
             self._make_runnable(it)
 
     # -- failure ---------------------------------------------------------------------------------
-    def _error_annots(self, f: Fail) -> tuple:
+    def _error_annots(self, f: Fail, it: Intention | None = None) -> tuple:
         op = f.op
         loc: Location | None = op.loc if op is not None else None
         annots = [Struct("error", (atom(f.error),)), Struct("error_msg", (f.message,))]
         if op is not None and op.term is not None:
-            annots.append(Struct("code", (op.term,)))
+            code = op.term
+            if it is not None and it.stack:
+                code = resolve(code, it.stack[-1].scope)
+            annots.append(Struct("code", (code,)))
         if loc is not None:
             annots.append(Struct("code_src", (loc.file,)))
             annots.append(Struct("code_line", (loc.line,)))
@@ -701,7 +706,7 @@ class Agent:
         if ge is not None and ge.kind == ADD_ACH:
             lit = ge.lit
             if (DEL_ACH, lit.functor, len(lit.args), lit.neg) in self.plans:
-                fl = Struct(lit.functor, lit.args, lit.annots + self._error_annots(f), lit.neg)
+                fl = Struct(lit.functor, lit.args, lit.annots + self._error_annots(f, it), lit.neg)
                 self.events.append(Event(DEL_ACH, fl, it, handles=None))
                 if it is not None:
                     it.state = SUSPENDED
@@ -716,7 +721,7 @@ class Agent:
             lit = fr.event
             if (DELETION_OF[k], lit.functor, len(lit.args), lit.neg) in self.plans:
                 if k == ADD_ACH:
-                    fl = Struct(lit.functor, lit.args, lit.annots + self._error_annots(f), lit.neg)
+                    fl = Struct(lit.functor, lit.args, lit.annots + self._error_annots(f, it), lit.neg)
                     self.events.append(Event(DEL_ACH, fl, it, handles=fr))
                     it.state = SUSPENDED
                     return

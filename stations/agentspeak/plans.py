@@ -138,12 +138,13 @@ class AchieveNewOp(Op):
 
 
 class TestOp(Op):
-    __slots__ = ("query",)
+    __slots__ = ("query", "build")
 
     def __init__(self, term, loc) -> None:
         self.term = term
         self.loc = loc
         self.query = to_query(term) if type(term) is Struct else None
+        self.build = _builder(term)
 
     def run(self, ag, it, fr):
         ag._test(it, fr, self)

@@ -14,7 +14,7 @@ from typing import Any
 from stations.agentspeak.errors import AslError, AslEvalError
 from stations.agentspeak.terms import (FALSE, TRUE, Cons, Expr, PlanTerm, Struct, Term, Var,
                                        _all_ground, format_number, to_str)
-from stations.agentspeak.unify import deref, resolve, resolve_fresh, undo, unify, unify_annots
+from stations.agentspeak.unify import annots_solutions, deref, resolve, resolve_fresh, undo, unify
 
 _ONE = (None,)
 _NONE = ()
@@ -278,8 +278,11 @@ class QLit(Query):
                 if not unify(x, y, s, trail):
                     ok = False
                     break
-            if ok and (not pa or unify_annots(pa, b.annots, s, trail)):
-                yield None
+            if ok:
+                if not pa:
+                    yield None
+                else:
+                    yield from annots_solutions(pa, b.annots, s, trail)
             undo(s, trail, mark)
         if rules:
             mark0 = len(trail)
@@ -304,10 +307,7 @@ def _tuple_ground(t: tuple) -> bool:
 
 
 def _match_annots(pa, b, s, trail):
-    mark = len(trail)
-    if unify_annots(tuple([resolve(a, s) for a in pa]), b.annots, s, trail):
-        yield None
-    undo(s, trail, mark)
+    return annots_solutions(tuple([resolve(a, s) for a in pa]), b.annots, s, trail)
 
 
 def _solve_evaluable(ag, fn, lit: Struct, s, trail):

@@ -340,3 +340,16 @@ def unify_annots(pa: tuple, ba: tuple, s: dict, trail: list | None) -> bool:
         else:
             return False
     return True
+
+
+def annots_solutions(pa: tuple, ba: tuple, s: dict, trail: list, i: int = 0):
+    """Every way the annotations ``pa`` map into ``ba`` (subset matching with backtracking)."""
+    if i == len(pa):
+        yield None
+        return
+    x = pa[i]
+    for y in ba:
+        mark = len(trail)
+        if unify(x, y, s, trail):
+            yield from annots_solutions(pa, ba, s, trail, i + 1)
+        undo(s, trail, mark)

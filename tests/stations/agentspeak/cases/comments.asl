@@ -1,0 +1,5 @@
+/* a block comment
+   over several lines */
+// a line comment
+!start. // trailing comment
++!start <- .print("comments ok" /* inline */).

@@ -1,0 +1,1 @@
+-!hello(N) <- .print("no plan for hello(", N, ") any more").
