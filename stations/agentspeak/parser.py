@@ -168,6 +168,8 @@ class Parser:
             return
         if t.kind == "punct" and t.value in ("<-", ":"):
             raise self.error(t, f"a plan needs a triggering event before {self.describe(t)}")
+        if t.kind == "atom" and t.value == "action" and self.peek().kind == "punct" and self.peek().value in (":", "<-"):
+            raise self.error(self.peek(), "expected the action-rule's name after 'action'")
         lit = self.literal("a belief, rule or plan")
         if self.is_p(":-"):
             self.advance()
