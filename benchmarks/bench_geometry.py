@@ -104,7 +104,7 @@ def default_queries(n_per_pred: int = 50) -> list[dict]:
 
 
 def place_queries(n: int = 50) -> list[dict]:
-    targets = ["fix1", "pc", "conveyor", "ws1", "fix2"]
+    targets = ["fix1", "pc", "fix1", "pc", "fix2"]  # fix2 is out of k1's reach
     return [{"kind": "int", "pred": "canPlace", "args": ["k1", "retainer", "curr", targets[i % len(targets)]]} for i in range(n)]
 
 

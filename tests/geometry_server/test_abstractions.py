@@ -61,6 +61,14 @@ def test_coll_k1_k2_true_with_a_witness_that_reverifies(service: GeometryService
     assert set(r["witness"]) == {"k1", "k2"} and all(len(q) == 6 for q in r["witness"].values())
     answer = ab.CollAnswer("k1", "k2", ab.CollStatus.TRUE, witness=r["witness"])
     assert ab.verify_coll_witness(service.world, answer)  # the collision engine agrees, on a scene clone
+    # and so does the independent python-fcl checker
+    from geometry_server.collision_fcl import FclChecker
+
+    scene = service.world.scene.clone()
+    scene.set_arm_q("k2", np.array(r["witness"]["k2"]))
+    k2_bodies = set(scene.arm_bodies("k2"))
+    pairs = FclChecker(scene).colliding_pairs("k1", np.array(r["witness"]["k1"]))
+    assert any(a in k2_bodies or b in k2_bodies for a, b in pairs)
     # and the witness is within the joint limits
     for arm, q in r["witness"].items():
         assert service.world.arms[arm].within_limits(np.array(q))

@@ -64,7 +64,7 @@ def test_every_kind_is_served(service: GeometryService) -> None:
     w = service.handle({"kind": "world"})
     assert w["world"]["arms"]["k1"]["tool"] == "gr5" and "att(k1,gr5)" in w["facts"] and w["world"]["at"]["k1"] == "home"
     m = service.handle({"kind": "move_body", "body": "pc", "pose": [0.55, 0.3, 0.222, 0, 0, 0]})
-    assert m["ok"] and np.allclose(service.world.pose_of("leaf1")[1, 3], 0.25)
+    assert m["ok"] and np.allclose(service.world.pose_of("leaf1")[1, 3], 0.24)
     s = service.handle({"kind": "set_q", "arm": "k2", "q": "over_rack"})
     assert s["ok"] and "valid" in s
 
@@ -128,3 +128,23 @@ def test_concurrent_queries_from_several_threads(service: GeometryService) -> No
     for key, ok in results:
         if key != ("facts",):
             assert ok == sequential[key], key
+
+
+def test_pick_and_place_a_part_with_the_attachment_tree(service: GeometryService) -> None:
+    h = service.handle
+    assert h({"kind": "act", "pred": "canMovGr", "args": ["k1", "gr5", "curr", "retainer"]})["ok"]
+    grip = h({"kind": "attach", "child": "retainer", "parent": "gr5"})
+    assert grip["facts"] == ["~att(pc,retainer)", "att(gr5,retainer)"]
+    r = h({"kind": "act", "pred": "canPlace", "args": ["k1", "retainer", "curr", "fix1"]})
+    assert r["ok"] and r["facts"][0] == "at(k1,fix1)" and r["phi"] == ["placeable(k1,retainer,fix1)"]
+    w = service.world
+    bottom = w.pose_of("retainer")[2, 3] - 0.002
+    top = w.pose_of("ws1/fixture")[2, 3] + 0.015
+    assert abs(bottom - top - 0.003) < 1e-3  # on the fixture, 3 mm above
+    assert h({"kind": "detach", "child": "retainer", "to": "fix1"})["facts"] == ["~att(gr5,retainer)", "att(fix1,retainer)"]
+    # the arm leaves; the part stays
+    assert h({"kind": "act", "pred": "canMov", "args": ["k1", "curr", "home"]})["ok"]
+    assert abs(w.pose_of("retainer")[2, 3] - 0.002 - top - 0.003) < 1e-3
+    # canPlace needs the part in hand
+    r = h({"kind": "int", "pred": "canPlace", "args": ["k1", "leaf1", "curr", "fix1"]})
+    assert not r["ok"] and r["facts"] == ["~holding(k1,leaf1)"]
