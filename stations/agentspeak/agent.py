@@ -550,6 +550,13 @@ class Agent:
                 fr.act = None
                 self._fail(it, Fail("ia_failed", str(exc), op))
                 return
+            except Exception as exc:  # noqa: BLE001 - Python code in an action: a failure, reported
+                self._eval_cache = None
+                it.cache = None
+                fr.act = None
+                err = "action_failed" if type(op).__name__ == "ActionOp" else "ia_failed"
+                self._fail(it, Fail(err, f"{type(exc).__name__}: {exc}", op))
+                return
             if it.cache is not None:
                 it.cache = None
                 self._eval_cache = None

@@ -1,0 +1,287 @@
+"""The Python side: evaluable predicates, action-rule functions, environment, percepts,
+transport, atomic intentions, stepping from an outer loop, runtime error reports."""
+
+from __future__ import annotations
+
+from concurrent.futures import Future
+
+from stations.agentspeak import Agent, InProcessTransport, Message, Struct, atom, compile_source, parse_term
+
+
+def make(src: str, name: str = "ag", **kw) -> tuple[Agent, list[str], list[str]]:
+    out: list[str] = []
+    warns: list[str] = []
+    ag = Agent(name, compile_source(src, f"{name}.asl"), out=out.append, warn=warns.append, **kw)
+    return ag, out, warns
+
+
+def run_idle(ag: Agent, limit: int = 10_000) -> int:
+    n = 0
+    while ag.step():
+        n += 1
+        assert n < limit
+    return n
+
+
+def test_step_reports_work_and_idle() -> None:
+    ag, out, _ = make("!g. +!g <- .print(hi).")
+    assert ag.step() is True
+    run_idle(ag)
+    assert out == ["[ag] hi"]
+    assert ag.step() is False and ag.is_idle()
+
+
+def test_evaluable_predicate_sync_bool_and_solutions() -> None:
+    src = """
+    !start.
+    +!start : free(a) & not free(b) <- .findall(X-Y, near(X, Y), L); .print(L); ?near(gr1, Z); .print(Z).
+    """
+    ag, out, _ = make(src)
+    ag.register_evaluable("free", 1, lambda x: x == atom("a"))
+    pairs = [(atom("gr1"), atom("gr7")), (atom("gr2"), atom("gr1"))]
+    ag.register_evaluable("near", 2, lambda x, y: [p for p in pairs
+                                                   if (not isinstance(x, Struct) or x == p[0])])
+    run_idle(ag)
+    assert out == ["[ag] [(gr1-gr7),(gr2-gr1)]", "[ag] gr7"]
+
+
+def test_evaluable_future_suspends_only_that_intention() -> None:
+    src = """
+    !ask.
+    !other.
+    +!ask : reach(k1, T) <- .print("reach ", T).
+    +!other <- .print(o1); .print(o2); .print(o3).
+    """
+    ag, out, _ = make(src)
+    fut: Future = Future()
+    calls = []
+
+    def reach(k, t):
+        calls.append((k, t))
+        return fut
+    ag.register_evaluable("reach", 2, reach)
+    for _ in range(10):
+        ag.step()
+    assert out == ["[ag] o1", "[ag] o2", "[ag] o3"]  # the agent did not freeze
+    assert not ag.is_idle()  # it still waits on the future
+    fut.set_result([(atom("k1"), atom("pc"))])
+    run_idle(ag)
+    assert out[-1] == "[ag] reach pc"
+    assert len(calls) == 1  # the re-evaluation used the answer, it did not ask again
+
+
+def test_pending_precondition_in_atomic_plan_blocks_the_agent() -> None:
+    src = """
+    !move.
+    !other.
+    action go(T) : canGo(T) <- +at(T).
+    @m[atomic] +!move <- .print(start); go(rack); .print(moved).
+    +!other <- .print(o1); .print(o2).
+    """
+    ag, out, _ = make(src)
+    fut: Future = Future()
+    ag.register_evaluable("canGo", 1, lambda t: fut)
+    for _ in range(20):
+        ag.step()
+    assert out == ["[ag] start"]  # atomic: the other intention waits too
+    fut.set_result(True)
+    run_idle(ag)
+    assert out == ["[ag] start", "[ag] moved", "[ag] o1", "[ag] o2"]
+    assert ag.query("at(X)") == [{"X": atom("rack")}]
+
+
+def test_action_rule_functions_strips_effects() -> None:
+    src = """
+    at(k1, home).
+    action nav(R, T) : at(R, F) <- mvExec(R, T); mvEff(R, T).
+    !start.
+    +!start <- nav(k1, rack); ?at(k1, P); .print(P); .findall(X, seen(X), L); .print(L).
+    """
+    ag, out, _ = make(src)
+    moves = []
+    ag.register_function("mvExec", lambda r, t: moves.append((r, t)))
+    ag.register_function("mvEff", lambda r, t: [Struct("at", (r, t)), Struct("at", (r, atom("home")), neg=True),
+                                                "seen(gr7)", Struct("seen", (atom("gr1"),))])
+    run_idle(ag)
+    assert moves == [(atom("k1"), atom("rack"))]
+    assert out == ["[ag] rack", "[ag] [gr1,gr7]"]
+    assert ag.query("at(k1, home)") == []
+
+
+def test_action_rule_function_exception_is_an_action_failure() -> None:
+    src = """
+    action boom : true <- explode().
+    !start.
+    +!start <- boom.
+    -!start[error(E), error_msg(M), code_line(L)] <- .print(E, " | ", M, " | ", L).
+    """
+    ag, out, _ = make(src, "k1")
+    def explode():
+        raise ValueError("no air")
+    ag.register_function("explode", explode)
+    run_idle(ag)
+    assert out == ["[k1] action_failed | function explode of action boom/0 raised ValueError: no air (k1.asl:2) | 4"]
+
+
+def test_unhandled_action_failure_warning_names_agent_plan_line() -> None:
+    ag, out, warns = make("!start.\n+!start <- nav(a).\naction nav(X) : at(X) <- +there.", "k2")
+    run_idle(ag)
+    assert len(warns) == 1
+    w = warns[0]
+    assert w.startswith("[k2] goal !start failed: precondition of action nav(a) does not hold")
+    assert "in plan +!start" in w and "at k2.asl:2" in w and "intention 1 dropped" in w
+
+
+def test_action_rule_function_future_waits() -> None:
+    src = """
+    !go.
+    !other.
+    action exec(T) : true <- run(T); post(T).
+    +!go <- exec(pc); .print(done).
+    +!other <- .print(o1); .print(o2).
+    """
+    ag, out, _ = make(src)
+    fut: Future = Future()
+    ag.register_function("run", lambda t: fut)
+    ag.register_function("post", lambda t: [Struct("reached", (t,))])
+    for _ in range(10):
+        ag.step()
+    assert out == ["[ag] o1", "[ag] o2"]
+    fut.set_result(None)
+    run_idle(ag)
+    assert out[-1] == "[ag] done" and ag.query("reached(pc)") == [{}]
+
+
+class FakeEnv:
+    def __init__(self) -> None:
+        self.actions: list[tuple[str, Struct]] = []
+        self.futures: list[Future] = []
+
+    def execute(self, agent: str, action: Struct):
+        self.actions.append((agent, action))
+        if action.functor == "slow":
+            f: Future = Future()
+            self.futures.append(f)
+            return f
+        return action.functor != "broken"
+
+
+def test_environment_actions_feedback_later() -> None:
+    src = """
+    !a.
+    !b.
+    +!a <- slow(1); .print(a_done); broken.
+    +!b <- .print(b1); .print(b2).
+    -!a[error(E), code(C)] <- .print("a failed: ", E, " ", C).
+    """
+    env = FakeEnv()
+    ag, out, _ = make(src, environment=env)
+    for _ in range(10):
+        ag.step()
+    assert out == ["[ag] b1", "[ag] b2"]
+    env.futures[0].set_result(True)
+    run_idle(ag)
+    assert out[2:] == ["[ag] a_done", "[ag] a failed: action_failed broken"]
+    assert [a.functor for _, a in env.actions] == ["slow", "broken"]
+
+
+def test_no_environment_fails_the_action() -> None:
+    ag, out, _ = make("!a. +!a <- move. -!a[error_msg(M)] <- .print(M).")
+    run_idle(ag)
+    assert out == ["[ag] no environment to execute action move"]
+
+
+def test_percepts_are_replaced_each_cycle() -> None:
+    src = """
+    +light(C)[source(percept)] <- .print("+light ", C).
+    -light(C)[source(percept)] <- .print("-light ", C).
+    """
+    ag, out, _ = make(src)
+    ag.set_percepts(["light(red)", Struct("door", (atom("open"),))])
+    run_idle(ag)
+    assert ag.query("door(X)[source(percept)]") == [{"X": atom("open")}]
+    ag.set_percepts([parse_term("light(green)"), parse_term("door(open)")])
+    run_idle(ag)
+    assert out == ["[ag] +light red", "[ag] -light red", "[ag] +light green"]
+
+
+def test_transport_messages_carry_ids() -> None:
+    class Recording(InProcessTransport):
+        def __init__(self) -> None:
+            super().__init__()
+            self.log: list[Message] = []
+
+        def send(self, message: Message) -> None:
+            self.log.append(message)
+            super().send(message)
+
+    tr = Recording()
+    a, out, _ = make("!s. +!s <- .send(b, askOne, v(X), A); .print(A).", "a", transport=tr)
+    b, _, _ = make("v(7).", "b", transport=tr)
+    tr.register("a", a.deliver)
+    tr.register("b", b.deliver)
+    for _ in range(20):
+        a.step()
+        b.step()
+    assert out == ["[a] v(7)"]
+    ask, reply = tr.log
+    assert (ask.performative, ask.sender, ask.receiver, ask.in_reply_to) == ("askOne", "a", "b", None)
+    assert (reply.performative, reply.sender, reply.receiver) == ("tell", "b", "a")
+    assert reply.in_reply_to == ask.msg_id and reply.msg_id != ask.msg_id
+
+
+def test_tail_recursion_keeps_one_frame() -> None:
+    ag, out, _ = make("!c(0). +!c(N) : N < 30000 <- !c(N+1). +!c(N) <- .print(N).")
+    deepest = 0
+    while ag.step():
+        for it in ag.intentions.values():
+            deepest = max(deepest, len(it.stack))
+    assert out == ["[ag] 30000"] and deepest == 1
+
+
+def test_non_ground_tail_recursion_returns_its_result() -> None:
+    src = """
+    !start.
+    +!start <- !sum(1000, 0, R); .print(R).
+    +!sum(0, Acc, Acc).
+    +!sum(N, Acc, R) : N > 0 <- !sum(N - 1, Acc + N, R).
+    """
+    ag, out, _ = make(src)
+    deepest = 0
+    while ag.step():
+        for it in ag.intentions.values():
+            deepest = max(deepest, len(it.stack))
+    assert out == ["[ag] 500500"] and deepest <= 3
+
+
+def test_python_exception_in_internal_action_is_reported_with_location() -> None:
+    ag, out, warns = make("!s.\n+!s <- .crash(1).", "k1")
+
+    def crash(agent, it, scope, trail, args):
+        raise RuntimeError("bug")
+    ag.register_internal_action("crash", crash)
+    run_idle(ag)
+    assert len(warns) == 1 and "[k1]" in warns[0] and "RuntimeError: bug" in warns[0]
+    assert "in plan +!s" in warns[0] and "k1.asl:2" in warns[0]
+
+
+def test_query_and_add_belief_api() -> None:
+    ag, out, _ = make("+seen(X) <- .print(seen, X).")
+    assert ag.add_belief("seen(gr7)") is True
+    assert ag.add_belief("seen(gr7)") is False
+    run_idle(ag)
+    assert out == ["[ag] seengr7"]
+    ag.achieve("hello")
+    run_idle(ag)  # no plan for +!hello: a warning, no crash
+
+
+def test_tell_how_plan_term_and_ask_how() -> None:
+    tr = InProcessTransport()
+    a, out_a, _ = make('!s. +!s <- .send(b, tellHow, {+!hi <- .print("hi")}); .send(b, achieve, hi).', "a", transport=tr)
+    b, out_b, _ = make("", "b", transport=tr)
+    tr.register("a", a.deliver)
+    tr.register("b", b.deliver)
+    for _ in range(20):
+        a.step()
+        b.step()
+    assert out_b == ["[b] hi"]
