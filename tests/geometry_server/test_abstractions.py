@@ -100,3 +100,19 @@ def test_near_after_rfid_discovery(service: GeometryService) -> None:
     assert not far["ok"] and far["facts"] == ["~near(gr7,pc)"]
     d = np.linalg.norm(service.world.pose_of("gr7")[:3, 3] - service.world.pose_of("gr1")[:3, 3])
     assert d <= service.config.near_distance_m
+
+
+def test_retainer_placed_on_leaf1_moves_with_the_pallet(service: GeometryService) -> None:
+    h = service.handle
+    assert h({"kind": "act", "pred": "canMovGr", "args": ["k1", "gr5", "curr", "retainer"]})["ok"]
+    h({"kind": "attach", "child": "retainer", "parent": "gr5"})
+    assert h({"kind": "act", "pred": "canPlace", "args": ["k1", "retainer", "curr", "leaf1"]})["ok"]
+    assert h({"kind": "detach", "child": "retainer", "to": "leaf1"})["facts"][-1] == "att(leaf1,retainer)"
+    assert h({"kind": "act", "pred": "canMov", "args": ["k1", "curr", "home"]})["ok"]
+    facts = h({"kind": "facts", "pred": "att", "args": []})["facts"]
+    assert "att(pc,leaf1)" in facts and "att(leaf1,retainer)" in facts  # the paper's §5 example
+    w = service.world
+    before = w.pose_of("retainer")[:3, 3].copy()
+    p = w.pose_of("pc")
+    assert h({"kind": "move_body", "body": "pc", "pose": [p[0, 3], p[1, 3] + 0.2, p[2, 3], 0, 0, 0]})["ok"]
+    assert np.allclose(w.pose_of("retainer")[:3, 3] - before, [0, 0.2, 0])  # what is attached moves together
