@@ -12,7 +12,7 @@ import numpy as np
 
 from geometry_server.facts import literal
 from geometry_server.shapes import Shape
-from geometry_server.world import ObjectKind, World
+from geometry_server.world import World
 
 __all__ = [
     "CollStatus",
@@ -316,7 +316,3 @@ def verify_coll_witness(world: World, answer: CollAnswer) -> bool:
     theirs = set(world.bodies_of(other)) | (set(scene.arm_bodies(other)) if other in world.arms else set())
     pairs = scene.colliding_pairs(mover, np.array(answer.witness[mover]))
     return any((x in mine and y in theirs) or (y in mine and x in theirs) for x, y in pairs)
-
-
-def kind_summary(world: World, symbol: str) -> ObjectKind:
-    return world.kind_of(symbol)

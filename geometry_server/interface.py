@@ -14,7 +14,7 @@ from geometry_server.facts import literal, substitute
 from geometry_server.motion import SweptVolume
 from geometry_server.planner import PlannerOptions, PlanResult, Trajectory, interpolate_path, plan_motion, time_parameterise
 from geometry_server.smp import IkCache, SmpGoal, Task, smp_goals
-from geometry_server.world import ObjectKind, World
+from geometry_server.world import World
 
 __all__ = ["IntResult", "GoalCheck", "Interface", "EXACT", "BOUNDED"]
 
@@ -276,6 +276,3 @@ class Interface:
         if not facts and not parts:
             parts.append("no plan found")
         return "; ".join(parts)
-
-    def kind(self, symbol: str) -> ObjectKind:
-        return self.world.kind_of(symbol)
