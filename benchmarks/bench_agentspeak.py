@@ -110,9 +110,10 @@ def best_of(fn, srcs, repeat: int):
 
 
 def memory_child(n: int) -> dict:
-    """Run an n-step tail recursion in a fresh process; its peak RSS and largest stack."""
+    """Run an n-step tail recursion in a fresh process; its peak RSS (VmHWM: ru_maxrss would
+    include the forking parent's) and its largest intention stack."""
     code = f"""
-import json, resource, sys
+import json, sys
 sys.path.insert(0, {str(ROOT)!r})
 from stations.agentspeak import MultiAgentSystem, compile_source
 mas = MultiAgentSystem(out=lambda l: None)
@@ -125,7 +126,8 @@ depth = 0
 while ag.step():
     for it in ag.intentions.values():
         depth = max(depth, len(it.stack))
-print(json.dumps({{"peak_rss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "max_stack_depth": depth}}))
+hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0].split()[1]
+print(json.dumps({{"peak_rss_kb": int(hwm), "max_stack_depth": depth}}))
 """
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return json.loads(r.stdout.strip().splitlines()[-1])

@@ -48,20 +48,20 @@ def build_cell(arms: tuple[Arm, Arm], n_extra: int = 0, seed: int = 0, within_re
     box = lambda name, size, xyz: sc.add_body(name, Shape.box(*size), tf.from_xyz_rpy(xyz))  # noqa: E731
     box("table", (3.0, 2.4, 0.05), (0.6, 0.0, -0.025))
     for i in range(6):  # rack: six slots in a row on a shelf at the arm's left
-        box(f"rack/slot{i + 1}", (0.12, 0.12, 0.04), (-0.35 + 0.15 * i, 0.75, 0.52))
-    box("rack/shelf", (1.0, 0.25, 0.03), (0.05, 0.78, 0.485))
-    box("rack/back", (1.0, 0.03, 0.6), (0.05, 0.92, 0.3))
-    box("ws1/fixture", (0.2, 0.2, 0.12), (0.65, -0.35, 0.06))
-    box("ws2/fixture", (0.2, 0.2, 0.12), (0.65, 0.35, 0.06))
+        box(f"rack/slot{i + 1}", (0.12, 0.12, 0.04), (-0.35 + 0.15 * i, 0.65, 0.52))
+    box("rack/shelf", (1.0, 0.25, 0.03), (0.05, 0.68, 0.485))
+    box("rack/back", (1.0, 0.03, 0.6), (0.05, 0.82, 0.3))
+    box("ws1/fixture", (0.2, 0.2, 0.12), (0.4, -0.35, 0.06))
+    box("ws2/fixture", (0.2, 0.2, 0.12), (0.4, 0.35, 0.06))
     box("inspect/post_l", (0.05, 0.05, 0.7), (-0.55, -0.55, 0.35))
     box("inspect/post_r", (0.05, 0.05, 0.7), (-0.55, -0.85, 0.35))
     box("inspect/beam", (0.05, 0.35, 0.05), (-0.55, -0.7, 0.72))
-    box("conveyor", (0.3, 2.4, 0.15), (0.95, 0.0, 0.075))
-    box("pc", (0.25, 0.25, 0.04), (0.95, 0.0, 0.17))
+    box("conveyor", (0.3, 2.4, 0.15), (0.85, 0.0, 0.075))
+    box("pc", (0.25, 0.25, 0.04), (0.8, 0.0, 0.17))
     box("cable_tray", (0.4, 0.15, 0.1), (-0.4, 0.1, 0.05))
     box("gr5", (0.06, 0.06, 0.12), (0.4, 0.6, 0.06))
-    box("ws1/clamp", (0.04, 0.2, 0.08), (0.77, -0.35, 0.04))
-    box("ws2/clamp", (0.04, 0.2, 0.08), (0.77, 0.35, 0.04))
+    box("ws1/clamp", (0.04, 0.2, 0.08), (0.52, -0.35, 0.04))
+    box("ws2/clamp", (0.04, 0.2, 0.08), (0.52, 0.35, 0.04))
     rng = np.random.default_rng(seed)
     placed = 0
     while placed < n_extra:
@@ -179,7 +179,7 @@ def measure_planning(scene: CollisionScene, arm: str = "k1", moves: int = 50, se
     targets = typical_targets(scene)
     q = np.array([0.0, -1.57, 1.57, 0.0, 1.2, 0.0])
     assert valid(q), "home pose of the benchmark collides"
-    times, ik_times, checks, direct, solved, statuses = [], [], [], 0, 0, {}
+    times, rrt_times, ik_times, checks, direct, solved, statuses = [], [], [], [], 0, 0, {}
     for k in range(moves):
         target = targets[int(rng.integers(len(targets)))]
         t = time.perf_counter()
@@ -196,6 +196,8 @@ def measure_planning(scene: CollisionScene, arm: str = "k1", moves: int = 50, se
         if r.ok:
             solved += 1
             direct += r.reason == "straight line"
+            if r.reason != "straight line":
+                rrt_times.append(r.planning_ms)
             q = r.path[-1]
     return {
         "moves": moves,
@@ -206,6 +208,8 @@ def measure_planning(scene: CollisionScene, arm: str = "k1", moves: int = 50, se
         "planning_p50_ms": round(statistics.median(times), 2),
         "planning_p90_ms": round(float(np.percentile(times, 90)), 2),
         "planning_max_ms": round(max(times), 2),
+        "planning_p50_ms_tree_only": round(statistics.median(rrt_times), 2) if rrt_times else None,
+        "planning_p90_ms_tree_only": round(float(np.percentile(rrt_times, 90)), 2) if rrt_times else None,
         "checks_per_plan_p50": statistics.median(checks),
         "ik_goals_p50_ms": round(statistics.median(ik_times), 2),
     }

@@ -454,9 +454,8 @@ class Agent:
                     chosen = plan
                     break
                 try:
-                    for _ in ctx.solve(self, s, []):
+                    if ctx.first(self, s, []):
                         chosen = plan
-                        break
                 except (EvaluableError, AslEvalError) as exc:
                     self.warn(f"[{self.name}] context of {plan.name} ({plan.loc.file}:{plan.loc.line}) "
                               f"not evaluated: {exc}")

@@ -160,7 +160,9 @@ class AddBelOp(Op):
         self.build = _builder(term)
 
     def run(self, ag, it, fr):
-        ag._add_bel_op(fr, self)
+        added = ag.bb.add(ag._bel_literal(self, fr.scope), self.at_end)
+        if added is not None:
+            ag._bel_event(ADD_BEL, added)
         fr.pc += 1
 
 
@@ -186,7 +188,11 @@ class UpdBelOp(Op):
         self.build = _builder(term)
 
     def run(self, ag, it, fr):
-        ag._upd_bel_op(fr, self)
+        removed, added = ag.bb.replace_self(ag._bel_literal(self, fr.scope))
+        if removed is not None:
+            ag._bel_event(DEL_BEL, removed)
+        if added is not None:
+            ag._bel_event(ADD_BEL, added)
         fr.pc += 1
 
 

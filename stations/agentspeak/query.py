@@ -47,6 +47,12 @@ class Query:
     def solve(self, ag, s: dict, trail: list):  # pragma: no cover - interface
         raise NotImplementedError
 
+    def first(self, ag, s: dict, trail: list) -> bool:
+        """Bind the first solution (kept in ``s``); False when there is none."""
+        for _ in self.solve(ag, s, trail):
+            return True
+        return False
+
 
 class QTrue(Query):
     __slots__ = ()
@@ -157,6 +163,9 @@ class QCompare(Query):
             r = a >= b
         return _ONE if r else _NONE
 
+    def first(self, ag, s, trail) -> bool:
+        return bool(self.solve(ag, s, trail))
+
 
 class QUnify(Query):
     __slots__ = ("a", "b")
@@ -251,6 +260,24 @@ class QLit(Query):
                 return _ONE
             return _match_annots(pa, b, s, trail)
         return self._search(ag, args, rules, s, trail)
+
+    def first(self, ag, s, trail) -> bool:
+        lit = self.lit
+        if not lit.ground and not lit.annots and not ag.evaluables and not ag.rules and len(lit.args) == 1:
+            args = self.build(s)
+            x = args[0]
+            if type(x) is Var:
+                cands = ag.bb.candidates(self.key)
+                if not cands:
+                    return False
+                y = cands[0].args[0]
+                if y is not x:
+                    s[x] = y
+                    trail.append(x)
+                return True
+        for _ in self.solve(ag, s, trail):
+            return True
+        return False
 
     def _search(self, ag, args, rules, s, trail):
         lit = self.lit
