@@ -140,8 +140,8 @@ def tokenize(text: str, file: str, diagnostics: list[Diagnostic]) -> list[Token]
                 diagnostics.append(Diagnostic(loc(i, line, line_start), "unterminated string", max(1, j - i)))
                 i = j
                 continue
-            # Jason has no quoted atoms; 'x' is read as a string too
-            toks.append(Token("str", "".join(buf), line, col, j + 1 - i, space))
+            # as in Jason, 'single quotes' make an atom, "double quotes" a string
+            toks.append(Token("str" if quote == '"' else "atom", "".join(buf), line, col, j + 1 - i, space))
             i = j + 1
             space = False
             continue

@@ -254,6 +254,8 @@ def to_str(t: Term) -> str:
             return "(" + to_str(t.args[0]) + " " + f + " " + to_str(t.args[1]) + ")"
         if f == "not" and len(t.args) == 1 and not t.annots:
             return "not (" + to_str(t.args[0]) + ")"
+        if not _plain_functor(f) or (not t.args and not f[0].islower() and f[0] != "."):
+            f = "'" + f.replace("\\", "\\\\").replace("'", "\\'") + "'"
         s = ("~" + f) if t.neg else f
         if t.args:
             s += "(" + ",".join(map(to_str, t.args)) + ")"
@@ -273,6 +275,20 @@ def to_str(t: Term) -> str:
     if tt is PlanTerm:
         return t.text
     return str(t)
+
+
+_plain: dict[str, bool] = {}
+
+
+def _plain_functor(f: str) -> bool:
+    """Does ``f`` read back as a functor without quotes (an identifier, or a .internal action)?"""
+    r = _plain.get(f)
+    if r is None:
+        g = f[1:] if f.startswith(".") else f
+        r = bool(g) and g.replace(".", "_").isidentifier() and g.isascii() and (g[0].islower() or f[0] != "." and g[0].isupper())
+        if len(_plain) < 10000:
+            _plain[f] = r
+    return r
 
 
 def _op_text(op: str) -> str:
