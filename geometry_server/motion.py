@@ -13,8 +13,10 @@ configuration, which the reservation contained). Planning against the whole traj
 its remaining part is conservative; it keeps the argument simple and needs no time in the check.
 
 Sampling: between two samples no point of the arm moves more than 2 * margin (each joint step is
-scaled by a conservative lever arm from that joint to the arm's far end), so a point of the real swept volume is
-within `margin` of a sampled box, which is inflated by that much.
+scaled by a conservative lever arm from that joint to the arm's far end), so every point of the real
+swept volume is within `margin` of a sampled box. The boxes are inflated by 2 * margin: one margin
+covers that sampling, the other the other arm's own check resolution (plans are re-checked at
+resolution_rad / 4, a few millimetres of travel between checks).
 """
 
 from __future__ import annotations
@@ -139,7 +141,7 @@ class SweptVolume:
             for name, shape, pose in arm_geometry(world, arm, q):
                 g = geoms.get(name)
                 if g is None:
-                    g = geoms[name] = _inflate(shape, margin_m)
+                    g = geoms[name] = _inflate(shape, 2.0 * margin_m)
                 obj = coal.CollisionObject(g, _tf(pose))
                 obj.computeAABB()
                 self._objects.append(obj)

@@ -84,7 +84,7 @@ def _touching(service: GeometryService, q1: np.ndarray, q2: np.ndarray) -> tuple
 @pytest.mark.parametrize(
     ("k1_target", "k2_target", "together"),
     [
-        ("gr2", "slot5", True),  # slots 2 and 5 face each other across the rack: both move at once
+        ("gr1", "slot5", True),  # slots 1 and 5 are diagonal neighbours across the rack: both move at once
         ("gr1", "slot6", False),  # k1's path sweeps where k2 would go: k2's act waits for k1's motion to end
     ],
 )
