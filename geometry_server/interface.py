@@ -124,6 +124,9 @@ class Interface:
 
     def check_goal(self, task: Task, goal: SmpGoal, candidates: set[str]) -> GoalCheck:
         w = self.world
+        sweeps = [sv for sv in self.reservations() if sv.arm != task.arm]
+        if w.scene.is_valid(task.arm, goal.q) and not any(sv.hits_arm(w, task.arm, goal.q) for sv in sweeps):
+            return GoalCheck(goal, frozenset(), (), False, False)  # the common case: no need for the pair list
         mine = set(w.scene.arm_bodies(task.arm))
         blockers: set[str] = set()
         static: list[str] = []
@@ -142,8 +145,8 @@ class Interface:
                 blockers.add(sym)
             else:
                 static.append(other)
-        for sv in self.reservations():
-            if sv.arm != task.arm and sv.hits_arm(w, task.arm, goal.q):
+        for sv in sweeps:
+            if sv.hits_arm(w, task.arm, goal.q):
                 blockers.add(sv.arm)
         return GoalCheck(goal, frozenset(blockers), tuple(sorted(set(static))), self_hit, hits_target)
 

@@ -218,8 +218,8 @@ def smp_goals(world: World, task: Task, rng: np.random.Generator, cache: IkCache
         if not sols:
             unreachable += 1
         for i, q in enumerate(sols):
-            if any(np.max(np.abs(q - g.q)) < 1e-3 for g in goals):
-                continue
+            if goals and float(np.min(np.max(np.abs(np.asarray([g.q for g in goals]) - q), axis=1))) < 1e-3:
+                continue  # the same joint goal from another pose (e.g. a symmetric yaw)
             goals.append(SmpGoal(pose, q, f"{label} ik {i}"))
     goals.sort(key=lambda g: float(np.max(np.abs(g.q - q0))))
     return SmpResult(tuple(goals), len(poses), unreachable, (time.perf_counter() - t0) * 1e3)
