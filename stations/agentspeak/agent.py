@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 from stations.agentspeak.beliefs import BeliefBase
-from stations.agentspeak.errors import AslError, AslEvalError, Location, UnknownAgent
+from stations.agentspeak.errors import AslError, AslEvalError, AslRuntimeError, Location, UnknownAgent
 from stations.agentspeak.plans import (ADD_ACH, ADD_BEL, ADD_TEST, DEL_ACH, DEL_BEL, DELETION_OF,
                                        CompiledProgram, Fail, Plan, compile_plan)
 from stations.agentspeak.query import EvaluableError, Pending, all_solutions, first_solution, to_query
@@ -153,6 +153,7 @@ class Agent:
         self._eval_cache = None
         self.stop_requested = False
         self.cycles = 0
+        self.errors: deque[AslRuntimeError] = deque(maxlen=100)  # the latest failures that dropped an intention
         if program is not None:
             self.load(program)
 
@@ -736,12 +737,7 @@ class Agent:
 
     def _failure_text(self, f: Fail, it: Intention | None) -> str:
         op = f.op
-        where = ""
-        if op is not None and op.loc is not None:
-            where = f" at {op.loc.file}:{op.loc.line}"
-        plan = ""
-        if it is not None and it.stack:
-            plan = f" in plan {it.stack[-1].plan.name}"
+        plan = it.stack[-1].plan.name if it is not None and it.stack else None
         goal = ""
         if it is not None:
             for fr in reversed(it.stack):
@@ -750,8 +746,11 @@ class Agent:
                     break
         if f.goal_event is not None and f.goal_event.kind == ADD_ACH:
             goal = f"goal !{to_str(f.goal_event.lit.without_annots())} failed: "
-        tail = f"; intention {it.id} dropped" if it is not None else ""
-        return f"[{self.name}] {goal}{f.message} ({f.error}){plan}{where}{tail}"
+        err = AslRuntimeError(self.name, f"{goal}{f.message} ({f.error})", plan,
+                              op.loc if op is not None else None,
+                              f"intention {it.id} dropped" if it is not None else "")
+        self.errors.append(err)
+        return str(err)
 
     def _drop(self, it: Intention, why: str | None) -> None:
         if why:

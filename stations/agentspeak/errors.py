@@ -62,14 +62,16 @@ class AslRuntimeError(AslError):
     """A runtime error naming the agent, the plan and the .asl line."""
 
     def __init__(self, agent: str, message: str, plan: str | None = None,
-                 loc: Location | None = None) -> None:
+                 loc: Location | None = None, outcome: str = "") -> None:
         self.agent = agent
         self.plan = plan
         self.loc = loc
         self.problem = message
+        self.outcome = outcome
         where = f" at {loc.file}:{loc.line}" if loc else ""
         in_plan = f" in plan {plan}" if plan else ""
-        super().__init__(f"[{agent}] {message}{in_plan}{where}")
+        tail = f"; {outcome}" if outcome else ""
+        super().__init__(f"[{agent}] {message}{in_plan}{where}{tail}")
 
 
 class UnknownAgent(AslError):

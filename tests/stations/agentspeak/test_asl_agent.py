@@ -285,3 +285,79 @@ def test_tell_how_plan_term_and_ask_how() -> None:
         a.step()
         b.step()
     assert out_b == ["[b] hi"]
+
+
+def test_evaluable_coroutine_runs_on_the_given_event_loop() -> None:
+    import asyncio
+    import threading
+
+    loop = asyncio.new_event_loop()
+    t = threading.Thread(target=loop.run_forever, daemon=True)
+    t.start()
+    try:
+        ag, out, _ = make("!g. +!g : dist(a, D) <- .print(D).", event_loop=loop)
+
+        async def dist(x, d):
+            await asyncio.sleep(0.01)
+            return [(x, 4.5)]
+        ag.register_evaluable("dist", 2, dist)
+        for _ in range(2000):
+            ag.step()
+            if out:
+                break
+            import time
+            time.sleep(0.001)
+        assert out == ["[ag] 4.5"]
+    finally:
+        loop.call_soon_threadsafe(loop.stop)
+        t.join(2)
+
+
+def test_evaluable_that_raises_makes_the_plan_not_applicable() -> None:
+    ag, out, warns = make("!g. +!g : bad(1) <- .print(no). +!g <- .print(fallback).")
+
+    def bad(x):
+        raise KeyError("gone")
+    ag.register_evaluable("bad", 1, bad)
+    run_idle(ag)
+    assert out == ["[ag] fallback"]
+    assert len(warns) == 1 and "bad/1 raised KeyError" in warns[0]
+
+
+def test_ask_timeout_ask_how_and_drop_current_intention() -> None:
+    tr = InProcessTransport()
+    a, out, _ = make("""
+    !s.
+    +!s <- .send(b, askOne, v(X), A, 20); .print(A);
+           .send(b, askHow, {+!job}, H); .print(H);
+           !!quit; .print(after).
+    +!quit <- .print(quitting); .drop_intention; .print(never).
+    """, "a", transport=tr)
+    b, _, _ = make("+!job <- .print(working).", "b", transport=tr)
+    tr.register("a", a.deliver)
+    tr.register("b", b.deliver)
+    clock = [0]
+    a.clock = lambda: clock[0]
+    for _ in range(5):
+        a.step()          # b never answers the askOne
+    clock[0] = 30_000_000  # 30 ms later
+    for _ in range(30):
+        a.step()
+        if "[a] timeout" in out:
+            b.step()
+    for _ in range(30):
+        a.step()
+        b.step()
+    assert out[0] == "[a] timeout"
+    assert out[1] == "[a] [\"+!job <- .print(working).\"]"
+    assert "[a] never" not in out and "[a] quitting" in out and "[a] after" in out
+
+
+def test_dropped_intentions_are_kept_as_runtime_errors() -> None:
+    from stations.agentspeak import AslRuntimeError
+    ag, _, warns = make("!s.\n+!s <- !t.\n+!t <- ?nothing.", "k1")
+    run_idle(ag)
+    (err,) = ag.errors
+    assert isinstance(err, AslRuntimeError)
+    assert (err.agent, err.plan, err.loc.file, err.loc.line) == ("k1", "+!t", "k1.asl", 3)
+    assert str(err) == warns[0]
