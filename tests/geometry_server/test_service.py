@@ -148,3 +148,17 @@ def test_pick_and_place_a_part_with_the_attachment_tree(service: GeometryService
     # canPlace needs the part in hand
     r = h({"kind": "int", "pred": "canPlace", "args": ["k1", "leaf1", "curr", "fix1"]})
     assert not r["ok"] and r["facts"] == ["~holding(k1,leaf1)"]
+
+
+def test_the_papers_examples_read_literally(service: GeometryService) -> None:
+    h = service.handle
+    # INT(canMovGr, k1, gr1, curr, pc): k1 first swaps gr5 for gr1
+    assert not h({"kind": "int", "pred": "canMovGr", "args": ["k1", "gr1", "curr", "pc"]})["ok"]
+    assert h({"kind": "act", "pred": "canMov", "args": ["k1", "curr", "slot5"]})["ok"]
+    assert h({"kind": "detach", "child": "gr5", "to": "slot5"})["ok"]
+    assert h({"kind": "act", "pred": "canMov", "args": ["k1", "curr", "gr1"]})["ok"]
+    assert h({"kind": "attach", "child": "gr1", "parent": "k1"})["ok"]
+    r = h({"kind": "int", "pred": "canMovGr", "args": ["k1", "gr1", "curr", "pc", "null"]})
+    assert r["ok"] and r["phi"] == ["reachable(k1,gr1,pc)"]
+    r = h({"kind": "act", "pred": "canMovGr", "args": ["k1", "gr1", "curr", "pc"]})
+    assert r["ok"] and r["facts"][:2] == ["at(k1,pc)", "~at(k1,gr1)"]
