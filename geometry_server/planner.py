@@ -78,7 +78,10 @@ class PlannerOptions:
     resolution_rad: float = 0.02  # max joint step between two validity checks along a motion
     seed: int = 0
     interpolate_max_step_rad: float = 0.05  # max joint step between two returned waypoints
-    range_rad: float = 0.0  # RRT-family extension length; 0 keeps OMPL's default (20% of the extent)
+    # RRT-family extension length; 0 = OMPL's default, 20% of the extent (~3.2 rad for the KR6, whose a6
+    # spans 12.2 rad). Measured on 14 hard moves of the benchmark cell: p50 77 ms at OMPL's default,
+    # 29 / 26 / 25 / 29 ms at 0.75 / 1.0 / 1.5 / 2.0 rad: long edges mostly end in collision.
+    range_rad: float = 1.0
     try_direct: bool = True  # check the straight line to each goal before growing trees
     verify_factor: int = 4  # re-check the final path at resolution_rad / verify_factor
     max_verify_retries: int = 2  # re-plans at half the resolution when the dense re-check fails
@@ -335,7 +338,8 @@ def _solve_ompl(
 def _simplify(ps, path, options: PlannerOptions) -> None:
     # Measured on a 20-box cell (40 random queries): "reduce" costs ~1 ms and shortens paths by ~20%;
     # OMPL's full simplify() spends its whole budget (and runs at least one full pass when asked to),
-    # tripling the p50 for a few % shorter paths, so it is opt-in.
+    # tripling the p50 for a few % shorter paths, so it is opt-in. partialShortcutPath and
+    # ropeShortcutPath after reduceVertices bought 5-15% shorter paths for 10-30% more time: left out.
     if options.simplify == "reduce":
         ps.reduceVertices(path)
     elif options.simplify == "full":
