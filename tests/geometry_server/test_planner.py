@@ -192,3 +192,20 @@ def test_no_nanobind_leak_warning_at_exit():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=60)
     assert out.returncode == 0, out.stderr
     assert "leak" not in out.stderr.lower(), out.stderr
+
+
+def _thin_wall(q: np.ndarray) -> bool:
+    # 2-D: a 2 cm wall at x = 0 with a door at y > 0.8; coarse motion checks step right over it.
+    return not (abs(q[0]) < 0.01 and q[1] < 0.8)
+
+
+def test_dense_recheck_replans_paths_that_jump_a_thin_wall():
+    lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    start, goal = np.array([-0.5, -0.5]), np.array([0.5, -0.5])
+    coarse = PlannerOptions(resolution_rad=0.1, verify_factor=4, try_direct=False, seed=2)
+    r = plan_motion(_thin_wall, start, [goal], lo, hi, coarse)
+    assert r.ok and "re-planned" in r.reason, r.reason
+    assert all(_thin_wall(q) for q in interpolate_path(r.path, coarse.resolution_rad / 4))
+    no_retry = PlannerOptions(resolution_rad=0.1, verify_factor=4, try_direct=False, seed=2, max_verify_retries=0)
+    r0 = plan_motion(_thin_wall, start, [goal], lo, hi, no_retry)
+    assert r0.status is PlanStatus.UNVERIFIED and r0.path == () and "re-check" in r0.reason
