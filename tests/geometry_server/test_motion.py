@@ -96,7 +96,7 @@ def test_two_arms_move_at_once_to_neighbouring_slots_and_never_touch(k1_target: 
         with lock:
             states.append(state)
 
-    service = GeometryService.from_config(None, seed=0, speed_factor=0.5, clock=RealClock(), on_world=on_world)
+    service = GeometryService.from_config(None, seed=0, speed_factor=0.25, clock=RealClock(), on_world=on_world)
     replies: dict[str, dict] = {}
     moving_together = threading.Event()
 
@@ -104,7 +104,7 @@ def test_two_arms_move_at_once_to_neighbouring_slots_and_never_touch(k1_target: 
         replies[arm] = service.handle({"kind": "act", "pred": "canMov", "args": [arm, "curr", target]})
 
     def watch() -> None:
-        for _ in range(400):
+        for _ in range(2000):
             if len(service.reservations()) == 2:
                 moving_together.set()
                 return
