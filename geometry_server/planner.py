@@ -74,7 +74,7 @@ class PlannerOptions:
     planner: str = "RRTConnect"  # any name in ompl.geometric, e.g. RRT, PRM, KPIECE1
     max_planning_time_s: float = 1.0
     simplify: str = "reduce"  # "reduce" (bounded vertex shortcutting), "full" (OMPL simplify), "none"
-    max_simplify_time_s: float = 0.05  # budget of "full"
+    max_simplify_time_s: float = 0.05  # budget of "full"; 0 turns simplification off in every mode
     resolution_rad: float = 0.02  # max joint step between two validity checks along a motion
     seed: int = 0
     interpolate_max_step_rad: float = 0.05  # max joint step between two returned waypoints
@@ -340,6 +340,8 @@ def _simplify(ps, path, options: PlannerOptions) -> None:
     # OMPL's full simplify() spends its whole budget (and runs at least one full pass when asked to),
     # tripling the p50 for a few % shorter paths, so it is opt-in. partialShortcutPath and
     # ropeShortcutPath after reduceVertices bought 5-15% shorter paths for 10-30% more time: left out.
+    if options.max_simplify_time_s <= 0:
+        return  # 0 turns simplification off whatever the mode (callers who only need existence)
     if options.simplify == "reduce":
         ps.reduceVertices(path)
     elif options.simplify == "full":
