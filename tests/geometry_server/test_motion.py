@@ -103,15 +103,16 @@ def test_two_arms_move_at_once_to_neighbouring_slots_and_never_touch(k1_target: 
     def go(arm: str, target: str) -> None:
         replies[arm] = service.handle({"kind": "act", "pred": "canMov", "args": [arm, "curr", target]})
 
+    movers = [threading.Thread(target=go, args=("k1", k1_target)), threading.Thread(target=go, args=("k2", k2_target))]
+
     def watch() -> None:
-        for _ in range(2000):
+        while any(t.is_alive() for t in movers):
             if len(service.reservations()) == 2:
                 moving_together.set()
                 return
             threading.Event().wait(0.005)
 
-    threads = [threading.Thread(target=go, args=("k1", k1_target)), threading.Thread(target=go, args=("k2", k2_target)),
-               threading.Thread(target=watch)]
+    threads = [*movers, threading.Thread(target=watch)]
     for t in threads:
         t.start()
     for t in threads:
