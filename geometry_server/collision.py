@@ -2,10 +2,11 @@
 
 Checker choice, by measurement (benchmarks/bench_engine.py, 2-core box, one KR6 vs a 20-box cell):
 the coal path below (pinocchio FK + self pairs in one C++ call, then a coal broad-phase
-manager-vs-manager collide, C++ callback) costs ~7-9 us per check; the python-fcl path (FK, per-link
-setTransform and a broad-phase collide driven from Python) ~35-45 us. Both agree on random
-configurations (tests/geometry_server/test_collision.py), so coal is the hot path and python-fcl is the
-independent cross-check (geometry_server/collision_fcl.py).
+manager-vs-manager collide, C++ callback) costs 7-8 us per check (~130k checks/s); the python-fcl
+path (FK, per-link setTransform, the self pairs and a broad-phase collide driven from Python) 57-64 us,
+7-8x slower, nearly all of it Python-to-C++ call overhead. They agree on every random configuration
+tried (1000/1000 in the benchmark, 600 with attachments and ignore sets in the tests), so coal is the
+hot path and python-fcl is the independent cross-check (geometry_server/collision_fcl.py).
 
 How a check works, and why it scales: for each (arm, ignore set) a `_ArmChecker` is built once and
 cached until the scene's structure changes. It holds

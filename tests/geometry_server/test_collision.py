@@ -232,3 +232,52 @@ def test_clone_is_independent(arms):
     assert not sc.has_body("wall")
     np.testing.assert_allclose(twin.arm_q("k2"), sc.arm_q("k2"))
     assert twin.attachment("gr1")[0] == "k1" and twin.is_allowed("part", "fixture")
+
+
+def test_ignore_sets_are_built_once_and_reused(arms, monkeypatch):
+    import geometry_server.collision as collision
+
+    sc = cell(arms)
+    builds = []
+    real = collision._ArmChecker.__init__
+
+    def counting(self, *a, **k):
+        builds.append(1)
+        real(self, *a, **k)
+
+    monkeypatch.setattr(collision._ArmChecker, "__init__", counting)
+    rng = np.random.default_rng(0)
+    qs = [arms[0].random_q(rng) for _ in range(50)]
+    without = frozenset({"box1", "box2"})
+    for q in qs:
+        sc.is_valid("k1", q)
+        sc.is_valid("k1", q, without)
+        sc.is_valid("k1", q, {"box1", "box2"})  # a plain set works too and hits the same checker
+    assert len(builds) == 2
+    sc.set_arm_q("k2", FOLDED)  # pose changes update the trees in place
+    sc.is_valid("k1", qs[0], without)
+    assert len(builds) == 2
+    sc.add_body("new", Shape.sphere(0.05), tf.from_xyz_rpy([3.0, 3.0, 3.0]))  # structure changes rebuild
+    sc.is_valid("k1", qs[0], without)
+    assert len(builds) == 3
+
+
+def test_clones_answer_the_same_from_two_threads(arms):
+    import threading
+
+    sc = cell(arms)
+    _decorate(sc)
+    rng = np.random.default_rng(9)
+    qs = [arms[0].random_q(rng) for _ in range(300)]
+    expected = [sc.is_valid("k1", q) for q in qs]
+    answers: dict[int, list[bool]] = {}
+
+    def work(k: int, scene: CollisionScene) -> None:
+        answers[k] = [scene.is_valid("k1", q) for q in qs]
+
+    threads = [threading.Thread(target=work, args=(k, sc.clone())) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert answers[0] == expected and answers[1] == expected
