@@ -15,87 +15,19 @@ from collections import deque
 from collections.abc import Callable, Iterable
 from typing import Any
 
+from stations.agentspeak import actions, goals, messages
 from stations.agentspeak.beliefs import BeliefBase
 from stations.agentspeak.errors import AslError, AslEvalError, AslRuntimeError, Location, UnknownAgent
+from stations.agentspeak.intentions import (DONE, DROPPED, NOT_HANDLER, RUNNABLE, SUSPENDED, WAITING, Event,
+                                            Frame, Intention, Wait)
 from stations.agentspeak.plans import (ADD_ACH, ADD_BEL, ADD_TEST, DEL_ACH, DEL_BEL, DELETION_OF,
                                        CompiledProgram, Fail, Plan, compile_plan)
-from stations.agentspeak.query import EvaluableError, Pending, all_solutions, first_solution, to_query
-from stations.agentspeak.terms import (ANNOTS_PERCEPT, ANNOTS_SELF, FALSE, SOURCE_PERCEPT, SOURCE_SELF,
-                                       PlanTerm, Struct, Term, Var, atom, source_annots, to_str)
+from stations.agentspeak.query import EvaluableError, Pending, to_query
+from stations.agentspeak.terms import ANNOTS_PERCEPT, ANNOTS_SELF, Struct, Term, Var, atom, source_annots, to_str
 from stations.agentspeak.transport import Message
 from stations.agentspeak.unify import collect_vars, resolve, resolve_fresh, undo, unify
 
 LOG = logging.getLogger(__name__)
-
-RUNNABLE, SUSPENDED, WAITING, DONE, DROPPED = 0, 1, 2, 3, 4
-NOT_HANDLER = False  # Frame.handles of an ordinary frame
-
-
-class Event:
-    """A triggering event; ``intention`` is None for external events (a new intention)."""
-
-    __slots__ = ("kind", "lit", "intention", "tco", "handles", "cache", "key")
-
-    def __init__(self, kind: str, lit: Struct, intention, handles=NOT_HANDLER, key=None) -> None:
-        self.kind = kind
-        self.lit = lit
-        self.intention = intention
-        self.tco = False
-        self.handles = handles
-        self.cache = None
-        self.key = key
-
-    def __repr__(self) -> str:
-        return self.kind + to_str(self.lit)
-
-
-class Frame:
-    """One plan instance on an intention's stack: plan, bindings, program counter."""
-
-    __slots__ = ("plan", "scope", "pc", "body", "event", "handles", "loops", "act")
-
-    def __init__(self, plan: Plan, scope: dict, event: Struct, handles=NOT_HANDLER) -> None:
-        self.plan = plan
-        self.scope = scope
-        self.pc = 0
-        self.body = plan.body
-        self.event = event
-        self.handles = handles
-        self.loops = None
-        self.act = None
-
-
-class Wait:
-    """Why an intention waits: kind eval|act|timer|event|reply, and what it waits on."""
-
-    __slots__ = ("kind", "future", "deadline", "key", "trigger", "pattern", "answer", "msg_id", "scope")
-
-    def __init__(self, kind: str, future=None, deadline: int | None = None) -> None:
-        self.kind = kind
-        self.future = future
-        self.deadline = deadline
-        self.key = None
-        self.trigger = None
-        self.pattern = None
-        self.answer = None
-        self.msg_id = None
-        self.scope = None
-
-
-class Intention:
-    __slots__ = ("id", "stack", "state", "atomic", "wait", "cache")
-
-    def __init__(self, iid: int) -> None:
-        self.id = iid
-        self.stack: list[Frame] = []
-        self.state = RUNNABLE
-        self.atomic = 0
-        self.wait: Wait | None = None
-        self.cache = None
-
-    def __repr__(self) -> str:
-        return f"<intention {self.id} " + " / ".join(f.plan.name for f in self.stack) + ">"
-
 
 def _is_future(x: Any) -> bool:
     return hasattr(x, "done") and hasattr(x, "result") and callable(x.done)
@@ -849,11 +781,6 @@ class Agent:
                 return Struct(t.functor, args, annots, t.neg)
         return Struct(t.functor, args, annots + ANNOTS_SELF, t.neg)
 
-    def _add_bel_op(self, fr: Frame, op) -> None:
-        added = self.bb.add(self._bel_literal(op, fr.scope), op.at_end)
-        if added is not None:
-            self._bel_event(ADD_BEL, added)
-
     def _del_bel_op(self, fr: Frame, op) -> None:
         s = fr.scope
         t = op.term
@@ -885,168 +812,10 @@ class Agent:
         if removed is not None:
             self._bel_event(DEL_BEL, removed)
 
-    def _upd_bel_op(self, fr: Frame, op) -> None:
-        removed, added = self.bb.replace_self(self._bel_literal(op, fr.scope))
-        if removed is not None:
-            self._bel_event(DEL_BEL, removed)
-        if added is not None:
-            self._bel_event(ADD_BEL, added)
-
-    # -- actions ---------------------------------------------------------------------------------
+    # -- actions, messages, goals: see actions.py, messages.py, goals.py --------------------------
     def _action(self, it: Intention, fr: Frame, op) -> None:
-        st = fr.act
-        if st is not None and st[0] == "env":
-            fut = st[1]
-            fr.act = None
-            try:
-                r = fut.result()
-            except Exception as exc:  # noqa: BLE001 - environment code
-                raise Fail("action_failed", f"action {to_str(st[2])} failed: {type(exc).__name__}: {exc}", op) from exc
-            if r is False:
-                raise Fail("action_failed", f"action {to_str(st[2])} failed", op)
-            fr.pc += 1
-            return
-        if st is not None:
-            self._run_action_rule(it, fr, op, None)
-            return
-        lit = resolve(op.term, fr.scope)
-        if type(lit) is not Struct:
-            raise Fail("action_failed", f"{to_str(lit)} is not an action", op)
-        rules = self.action_rules.get((lit.functor, len(lit.args)))
-        if rules:
-            self._run_action_rule(it, fr, op, lit)
-            return
-        env = self.environment
-        if env is None:
-            raise Fail("action_failed", f"no environment to execute action {to_str(lit)}", op)
-        try:
-            r = env.execute(self.name, lit)
-        except Exception as exc:  # noqa: BLE001
-            raise Fail("action_failed", f"action {to_str(lit)} raised {type(exc).__name__}: {exc}", op) from exc
-        if _is_future(r):
-            if r.done():
-                try:
-                    r = r.result()
-                except Exception as exc:  # noqa: BLE001
-                    raise Fail("action_failed", f"action {to_str(lit)} failed: {exc}", op) from exc
-            else:
-                fr.act = ("env", r, lit)
-                self._wait(it, Wait("act", r))
-                return
-        if r is False:
-            raise Fail("action_failed", f"action {to_str(lit)} failed", op)
-        fr.pc += 1
+        actions.execute(self, it, fr, op)
 
-    def _run_action_rule(self, it: Intention, fr: Frame, op, lit: Struct | None) -> None:
-        st = fr.act
-        if st is None:
-            rules = self.action_rules[(lit.functor, len(lit.args))]
-            chosen = None
-            for rule in rules:
-                s: dict = {}
-                trail: list = []
-                if not all(unify(x, y, s, trail) for x, y in zip(rule.head.args, lit.args)):
-                    continue
-                pre = rule.precondition
-                try:
-                    if pre is None or first_solution(pre, self, s, trail):
-                        chosen = rule
-                        break
-                except (EvaluableError, AslEvalError) as exc:
-                    raise Fail("action_failed", f"precondition of action {lit.functor}/{len(lit.args)} "
-                               f"({rule.loc.file}:{rule.loc.line}) could not be evaluated: {exc}", op) from exc
-            if chosen is None:
-                raise Fail("action_failed", f"precondition of action {to_str(lit)} does not hold", op)
-            st = fr.act = [chosen, s, 0, None, lit]
-        rule, s, i, fut, lit = st
-        name = f"{lit.functor}/{len(lit.args)}"
-        if fut is not None:
-            st[3] = None
-            try:
-                res = fut.result()
-            except Exception as exc:  # noqa: BLE001
-                fr.act = None
-                fn = rule.steps[i][1].functor
-                raise Fail("action_failed", f"function {fn} of action {name} failed: "
-                           f"{type(exc).__name__}: {exc}", op) from exc
-            self._apply_effects(res, rule, i, op)
-            i += 1
-        steps = rule.steps
-        while i < len(steps):
-            kind, term, loc = steps[i]
-            if kind == "+":
-                self._apply_effects((resolve(term, s),), rule, i, op)
-                i += 1
-                continue
-            if kind == "-":
-                t = resolve(term, s)
-                self._apply_effects((Struct(t.functor, t.args, (), True),), rule, i, op)
-                i += 1
-                continue
-            t = resolve(term, s)
-            fn = self.functions.get(t.functor)
-            if fn is None:
-                fr.act = None
-                raise Fail("action_failed", f"unknown function {t.functor} in action {name} "
-                           f"({loc.file}:{loc.line})", op)
-            try:
-                res = fn(*t.args)
-            except Exception as exc:  # noqa: BLE001 - user code; reported with agent, action, line
-                fr.act = None
-                raise Fail("action_failed", f"function {t.functor} of action {name} raised "
-                           f"{type(exc).__name__}: {exc} ({loc.file}:{loc.line})", op) from exc
-            if _is_future(res):
-                if not res.done():
-                    st[2] = i
-                    st[3] = res
-                    self._wait(it, Wait("act", res))
-                    return
-                try:
-                    res = res.result()
-                except Exception as exc:  # noqa: BLE001
-                    fr.act = None
-                    raise Fail("action_failed", f"function {t.functor} of action {name} failed: "
-                               f"{type(exc).__name__}: {exc} ({loc.file}:{loc.line})", op) from exc
-            self._apply_effects(res, rule, i, op)
-            i += 1
-        fr.act = None
-        fr.pc += 1
-
-    def _apply_effects(self, res, rule, i, op) -> None:
-        """STRIPS-style: positive literals are added (source(self)), negated ones removed."""
-        if res is None or res is True:
-            return
-        if isinstance(res, (Struct, str)):
-            res = (res,)
-        for lit in res:
-            if isinstance(lit, str):
-                from stations.agentspeak.parser import parse_term
-                lit = parse_term(lit)
-            if type(lit) is not Struct:
-                raise Fail("action_failed", f"function returned {to_str(lit)}, not a literal", op)
-            if lit.neg:
-                pos = Struct(lit.functor, lit.args, (), False)
-                key = pos.key
-                if pos.ground:
-                    b = self.bb.get_ground(key, pos.args)
-                    cands = [b] if b is not None else []
-                else:
-                    cands = []
-                    for c in self.bb.candidates(key):
-                        if unify(pos, c.without_annots(), {}, None):
-                            cands.append(c)
-                for b in cands:
-                    removed = self.bb.remove_exact(b, None)
-                    if removed is not None:
-                        self._bel_event(DEL_BEL, removed)
-            else:
-                if not _source_of(lit):
-                    lit = Struct(lit.functor, lit.args, lit.annots + ANNOTS_SELF, lit.neg)
-                added = self.bb.add(lit)
-                if added is not None:
-                    self._bel_event(ADD_BEL, added)
-
-    # -- messages --------------------------------------------------------------------------------
     def next_msg_id(self) -> str:
         return f"{self.name}.{next(self._msg_ids)}"
 
@@ -1056,193 +825,25 @@ class Agent:
         self.transport.send(message)
 
     def _handle_message(self, m: Message) -> None:
-        if m.in_reply_to is not None:
-            it = self._reply_waiters.pop(m.in_reply_to, None)
-            if it is not None:
-                w = it.wait
-                self._cancel_wait(it)
-                content = m.content
-                unify(w.answer, content, w.scope, None)
-                self._make_runnable(it)
-                return
-        perf = m.performative
-        src = source_annots(m.sender)
-        content = m.content
-        if perf == "tell":
-            items = content if type(content) is tuple else (content,)
-            for c in items:
-                if type(c) is Struct and c is not FALSE and not (c.functor == "false" and not c.args):
-                    added = self.bb.add(Struct(c.functor, c.args, c.annots + src, c.neg))
-                    if added is not None:
-                        self._bel_event(ADD_BEL, added)
-        elif perf == "untell":
-            items = content if type(content) is tuple else (content,)
-            for c in items:
-                if type(c) is not Struct:
-                    continue
-                key = c.key
-                targets = []
-                if c.ground:
-                    b = self.bb.get_ground(key, c.args)
-                    if b is not None:
-                        targets.append(b)
-                else:
-                    for b in self.bb.candidates(key):
-                        if unify(c.without_annots(), b.without_annots(), {}, None):
-                            targets.append(b)
-                            break
-                for b in targets:
-                    removed = self.bb.remove_exact(b, src)
-                    if removed is not None:
-                        self._bel_event(DEL_BEL, removed)
-        elif perf == "achieve":
-            if type(content) is Struct:
-                self.events.append(Event(ADD_ACH, Struct(content.functor, content.args,
-                                                          content.annots + src, content.neg), None))
-        elif perf == "unachieve":
-            if type(content) is Struct:
-                self.drop_desire(content)
-        elif perf in ("askOne", "askAll"):
-            try:
-                q = to_query(content, self.internal_actions)
-                if perf == "askOne":
-                    s: dict = {}
-                    ans = resolve(content, s) if first_solution(q, self, s, []) else FALSE
-                else:
-                    ans = tuple(all_solutions(q, self, {}, content))
-            except (Pending, AslError) as exc:
-                self.warn(f"[{self.name}] could not answer {perf} {to_str(content)} from {m.sender}: {exc}")
-                ans = FALSE if perf == "askOne" else ()
-            try:
-                self.send(Message("tell", self.name, m.sender, ans, self.next_msg_id(), m.msg_id))
-            except UnknownAgent:
-                self.warn(f"[{self.name}] cannot answer unknown agent '{m.sender}'")
-        elif perf == "tellHow":
-            try:
-                if type(content) is PlanTerm:
-                    self.add_plan(compile_plan(content.plan, self.internal_actions))
-                elif type(content) is str:
-                    self.add_plan(content)
-                elif type(content) is tuple:
-                    for c in content:
-                        self.add_plan(c if type(c) is str else c.text[1:-1] + ".")
-            except AslError as exc:
-                self.warn(f"[{self.name}] bad tellHow from {m.sender}: {exc}")
-        elif perf == "untellHow":
-            label = content.functor if type(content) is Struct else str(content).lstrip("@")
-            self.remove_plan(label)
-        elif perf == "askHow":
-            texts = []
-            if type(content) is PlanTerm:
-                trig = content.plan.trigger
-                from stations.agentspeak.plans import TRIGGER_KIND
-                kind = TRIGGER_KIND[(trig.op, trig.type)]
-                for p in self.plan_list:
-                    if p.kind == kind and unify(trig.literal, p.head, {}, None):
-                        texts.append(p.text)
-            try:
-                self.send(Message("tell", self.name, m.sender, tuple(texts), self.next_msg_id(), m.msg_id))
-            except UnknownAgent:
-                pass
-        else:
-            self.warn(f"[{self.name}] unknown performative {perf} from {m.sender}")
-
-    # -- goals and intentions (for the internal actions) ----------------------------------------
-    def _frames_for(self, goal: Struct):
-        """(intention, index) of frames whose goal +!g unifies with ``goal``, bottom first."""
-        out = []
-        for it in list(self.intentions.values()):
-            if it.state >= DONE:
-                continue
-            for i, fr in enumerate(it.stack):
-                if fr.plan.kind == ADD_ACH and fr.handles is NOT_HANDLER and \
-                        unify(goal, fr.event, {}, None):
-                    out.append((it, i))
-                    break
-        return out
+        messages.handle(self, m)
 
     def intends(self, goal: Struct) -> bool:
-        return bool(self._frames_for(goal))
+        return goals.intends(self, goal)
 
     def desires(self, goal: Struct) -> bool:
-        if self.intends(goal):
-            return True
-        return any(ev.kind == ADD_ACH and unify(goal, ev.lit, {}, None) for ev in self.events)
-
-    def _remove_events_of(self, it: Intention) -> None:
-        if any(ev.intention is it for ev in self.events):
-            self.events = deque(ev for ev in self.events if ev.intention is not it)
-        self._parked = [p for p in self._parked if p[2].intention is not it]
+        return goals.desires(self, goal)
 
     def drop_intention(self, goal: Struct | None, current: Intention | None = None) -> None:
-        if goal is None:
-            if current is not None:
-                self._remove_events_of(current)
-                self._drop_quiet(current)
-            return
-        for it, _ in self._frames_for(goal):
-            self._remove_events_of(it)
-            self._drop_quiet(it)
+        goals.drop_intention(self, goal, current)
 
     def drop_desire(self, goal: Struct) -> None:
-        keep = deque()
-        for ev in self.events:
-            if ev.kind == ADD_ACH and unify(goal, ev.lit, {}, None):
-                if ev.intention is not None:
-                    self._drop_quiet(ev.intention)
-                continue
-            keep.append(ev)
-        self.events = keep
-        self.drop_intention(goal)
+        goals.drop_desire(self, goal)
 
     def succeed_goal(self, goal: Struct) -> None:
-        for it, i in self._frames_for(goal):
-            self._remove_events_of(it)
-            self._cancel_wait(it)
-            stack = it.stack
-            while len(stack) > i:
-                f2 = stack.pop()
-                if f2.plan.atomic:
-                    self._atomic_dec(it)
-            if not stack:
-                self._finish(it)
-                continue
-            stack[-1].pc += 1
-            if it.state != RUNNABLE:
-                self._make_runnable(it)
-        # goals still in the event queue
-        keep = deque()
-        for ev in self.events:
-            if ev.kind == ADD_ACH and unify(goal, ev.lit, {}, None):
-                it = ev.intention
-                if it is not None and it.stack:
-                    it.stack[-1].pc += 1
-                    self._make_runnable(it)
-                continue
-            keep.append(ev)
-        self.events = keep
+        goals.succeed_goal(self, goal)
 
     def fail_goal(self, goal: Struct) -> None:
-        for it, i in self._frames_for(goal):
-            self._remove_events_of(it)
-            self._cancel_wait(it)
-            fr = it.stack[i]
-            lit = fr.event
-            was_runnable = it.state == RUNNABLE
-            if (DEL_ACH, lit.functor, len(lit.args), lit.neg) in self.plans:
-                annots = (Struct("error", (atom("ia_failed"),)),
-                          Struct("error_msg", (f"goal {to_str(lit.without_annots())} failed by .fail_goal",)))
-                self.events.append(Event(DEL_ACH, Struct(lit.functor, lit.args, lit.annots + annots, lit.neg),
-                                         it, handles=fr))
-                it.state = SUSPENDED
-                if was_runnable:
-                    try:
-                        self.runnable.remove(it)
-                    except ValueError:
-                        pass
-            else:
-                self._drop(it, f"[{self.name}] goal !{to_str(lit.without_annots())} failed by .fail_goal; "
-                               f"intention {it.id} dropped")
+        goals.fail_goal(self, goal)
 
 
 def _result_or_error(fut):

@@ -12,8 +12,7 @@ import inspect
 from typing import Any
 
 from stations.agentspeak.errors import AslError, AslEvalError
-from stations.agentspeak.terms import (FALSE, TRUE, Cons, Expr, PlanTerm, Struct, Term, Var,
-                                       _all_ground, format_number, to_str)
+from stations.agentspeak.terms import FALSE, TRUE, Expr, Struct, Term, Var, _all_ground, to_str
 from stations.agentspeak.unify import annots_solutions, deref, resolve, resolve_fresh, undo, unify
 
 _ONE = (None,)
@@ -489,5 +488,5 @@ def all_solutions(q: Query, ag, s: dict, template: Term) -> list:
     return out
 
 
-__all__ = ["Pending", "EvaluableError", "Query", "Rule", "to_query", "first_solution",
-           "all_solutions", "QLit", "format_number", "PlanTerm", "Cons"]
+__all__ = ["Pending", "EvaluableError", "Query", "Rule", "to_query", "first_solution", "all_solutions",
+           "QLit", "QAnd", "QOr", "QNot", "QCompare", "QUnify", "QEqual", "QUniv", "QIA", "QDynamic"]
