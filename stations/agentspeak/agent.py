@@ -20,7 +20,7 @@ from stations.agentspeak.beliefs import BeliefBase
 from stations.agentspeak.errors import AslError, AslEvalError, AslRuntimeError, Location, UnknownAgent
 from stations.agentspeak.intentions import (DONE, DROPPED, NOT_HANDLER, RUNNABLE, SUSPENDED, WAITING, Event,
                                             Frame, Intention, Wait)
-from stations.agentspeak.plans import (ADD_ACH, ADD_BEL, ADD_TEST, DEL_ACH, DEL_BEL, DELETION_OF,
+from stations.agentspeak.plans import (ADD_ACH, ADD_BEL, ADD_TEST, DEL_ACH, DEL_BEL, DEL_TEST, DELETION_OF,
                                        CompiledProgram, Fail, Plan, compile_plan)
 from stations.agentspeak.query import EvaluableError, Pending, to_query
 from stations.agentspeak.terms import ANNOTS_PERCEPT, ANNOTS_SELF, Struct, Term, Var, atom, source_annots, to_str
@@ -435,8 +435,8 @@ class Agent:
             top = it.stack[-1]
             if top.pc < len(top.body):
                 op = top.body[top.pc]
-        if ev.kind == DEL_ACH or ev.kind == DEL_BEL:
-            # a failure handler (or -b plan) that cannot run
+        if ev.kind == DEL_ACH or ev.kind == DEL_TEST:
+            # a failure handler that cannot run
             if it is not None:
                 self._drop(it, f"{msg}")
             return
@@ -658,10 +658,11 @@ class Agent:
             fr = stack[i]
             k = fr.plan.kind
             lit = fr.event
-            if (DELETION_OF[k], lit.functor, len(lit.args), lit.neg) in self.plans:
-                if k == ADD_ACH:
+            dk = DELETION_OF[k]
+            if (dk, lit.functor, len(lit.args), lit.neg) in self.plans:
+                if k == ADD_ACH or k == ADD_TEST:  # Jason: a goal addition (achieve or test)
                     fl = Struct(lit.functor, lit.args, lit.annots + self._error_annots(f, it), lit.neg)
-                    self.events.append(Event(DEL_ACH, fl, it, handles=fr))
+                    self.events.append(Event(dk, fl, it, handles=fr))
                     it.state = SUSPENDED
                     return
                 break

@@ -1,2 +1,2 @@
 !start.
-+!start <- .broadcast(tell, hello).
++!start <- .broadcast(tell, hello); .send([c, b], tell, bye).
