@@ -240,24 +240,6 @@ class Agent:
 
     run_cycle = step
 
-    def run(self, max_cycles: int | None = None) -> int:
-        """Step until idle (or ``max_cycles``); returns the number of cycles run."""
-        n = 0
-        while max_cycles is None or n < max_cycles:
-            if not self.step():
-                if self._waiting or self._parked:
-                    d = self.next_deadline()
-                    if d is not None:
-                        delay = (d - self.clock()) / 1e9
-                        if delay > 0:
-                            time.sleep(min(delay, 0.05))
-                    else:
-                        time.sleep(0.0005)
-                    continue
-                break
-            n += 1
-        return n
-
     def is_idle(self) -> bool:
         """Nothing to do now and nothing will happen without a message, percept or timer."""
         if self.events or self.mailbox or self._percepts_new is not None or self._parked:
