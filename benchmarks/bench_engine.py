@@ -59,7 +59,7 @@ def build_cell(arms: tuple[Arm, Arm], n_extra: int = 0, seed: int = 0, within_re
     box("conveyor", (0.3, 2.4, 0.15), (0.85, 0.0, 0.075))
     box("pc", (0.25, 0.25, 0.04), (0.8, 0.0, 0.17))
     box("cable_tray", (0.4, 0.15, 0.1), (-0.4, 0.1, 0.05))
-    box("gr5", (0.06, 0.06, 0.12), (0.4, 0.6, 0.06))
+    box("gr5", (0.06, 0.06, 0.12), (0.1, 0.42, 0.06))
     box("ws1/clamp", (0.04, 0.2, 0.08), (0.52, -0.35, 0.04))
     box("ws2/clamp", (0.04, 0.2, 0.08), (0.52, 0.35, 0.04))
     rng = np.random.default_rng(seed)
@@ -171,13 +171,18 @@ def typical_targets(scene: CollisionScene) -> list[np.ndarray]:
     return out
 
 
-def measure_planning(scene: CollisionScene, arm: str = "k1", moves: int = 50, seed: int = 4, options: PlannerOptions | None = None) -> dict:
+HOME = np.array([0.0, -1.57, 1.57, 0.0, 1.2, 0.0])
+
+
+def measure_planning(
+    scene: CollisionScene, arm: str = "k1", moves: int = 50, seed: int = 4, options: PlannerOptions | None = None
+) -> dict:
     """A sequence of moves between typical targets; each goal set = up to 4 IK solutions seeded from the current pose."""
     a = scene.arm(arm)
     rng = np.random.default_rng(seed)
     valid = scene.validity_fn(arm)
     targets = typical_targets(scene)
-    q = np.array([0.0, -1.57, 1.57, 0.0, 1.2, 0.0])
+    q = HOME.copy()
     assert valid(q), "home pose of the benchmark collides"
     times, rrt_times, ik_times, checks, direct, solved, statuses = [], [], [], [], 0, 0, {}
     for k in range(moves):
@@ -208,8 +213,8 @@ def measure_planning(scene: CollisionScene, arm: str = "k1", moves: int = 50, se
         "planning_p50_ms": round(statistics.median(times), 2),
         "planning_p90_ms": round(float(np.percentile(times, 90)), 2),
         "planning_max_ms": round(max(times), 2),
-        "planning_p50_ms_tree_only": round(statistics.median(rrt_times), 2) if rrt_times else None,
-        "planning_p90_ms_tree_only": round(float(np.percentile(rrt_times, 90)), 2) if rrt_times else None,
+        "planning_p50_ms_not_straight": round(statistics.median(rrt_times), 2) if rrt_times else None,
+        "planning_p90_ms_not_straight": round(float(np.percentile(rrt_times, 90)), 2) if rrt_times else None,
         "checks_per_plan_p50": statistics.median(checks),
         "ik_goals_p50_ms": round(statistics.median(ik_times), 2),
     }
@@ -248,7 +253,12 @@ def run(quick: bool = False) -> dict:
         "validity_coal_random_configs": measure_checks(cell, "k1", mixed) | {"valid_fraction": round(float(np.mean([cell.is_valid("k1", q) for q in mixed])), 3)},
         "validity_fcl_free_configs": measure_fcl_checks(cell, "k1", free[: n_q // 3]),
         "physical_floor": FLOOR
-        | {"note": "one check = FK + 13 self pairs + broad phase + narrow phase on the few overlapping pairs, plus ~2 us of Python call overhead"},
+        | {
+            "floor_us_per_check": round(FLOOR["fk_us"] + 13 * FLOOR["box_box_us"], 2),
+            "floor_checks_per_s": round(1e6 / (FLOOR["fk_us"] + 13 * FLOOR["box_box_us"])),
+            "note": "floor = one FK + the 13 self pairs as separate box-box tests (the world pairs are pruned by the broad phase); "
+            "a coal check also pays the broad phase and ~2 us of Python call overhead",
+        },
         "scaling_extra_obstacles": measure_scaling(arms, n_q=500 if quick else 2000, repeats=3 if quick else 5),
         "scaling_extra_obstacles_within_reach": measure_scaling(arms, n_q=500 if quick else 2000, repeats=3 if quick else 5, within_reach=True),
         "ignore": measure_ignore(cell, free[:500]),

@@ -17,7 +17,8 @@ Why the pieces are there:
   * simplification is capped: OMPL's reduceVertices (a bounded number of shortcut attempts) by default;
     the full simplifier, unbounded, costs 5-10x the planning time (NOTES-apis.md), so it is opt-in with
     its own budget (`simplify="full"`, `max_simplify_time_s`);
-  * a straight-line check first (`try_direct`): short moves between free poses need no tree at all;
+  * a straight-line check first (`try_direct`): short moves between free poses need no tree at all
+    (a start -> home -> goal "via" move was tried as well: no clear gain in the benchmark cell, left out);
   * after simplification the path is re-checked at resolution/verify_factor, and re-planned at a finer
     resolution if a segment grazes an obstacle between two checked states, so what comes back is
     collision-free at 4x the planning resolution (tests re-check that with python-fcl).
@@ -187,7 +188,31 @@ def interpolate_path(path: Sequence[np.ndarray], max_step_rad: float) -> tuple[n
 
 def path_valid(is_valid: Callable[[np.ndarray], bool], path: Sequence[np.ndarray], resolution_rad: float) -> bool:
     """Every state of every segment, at most resolution_rad apart per joint, is valid (start included)."""
-    return all(is_valid(q) for q in interpolate_path(path, resolution_rad))
+    if not is_valid(np.asarray(path[0], dtype=float)):
+        return False
+    for q0, q1 in zip(path, path[1:]):
+        q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
+        n = max(1, math.ceil(float(np.max(np.abs(q1 - q0))) / resolution_rad - 1e-12))
+        # Midpoints first: a blocked segment is usually blocked in its middle, so failures cost little.
+        if not all(is_valid(q0 + (q1 - q0) * (i / n)) for i in _bisection_order(n)):
+            return False
+    return True
+
+
+def _bisection_order(n: int) -> list[int]:
+    """1..n with n first, then midpoints of ever finer halvings."""
+    order, seen, spans = [n], {0, n}, [(0, n)]
+    while spans:
+        finer = []
+        for lo, hi in spans:
+            if hi - lo >= 2:
+                mid = (lo + hi) // 2
+                if mid not in seen:
+                    seen.add(mid)
+                    order.append(mid)
+                finer += [(lo, mid), (mid, hi)]
+        spans = finer
+    return order
 
 
 def plan_motion(

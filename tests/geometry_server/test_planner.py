@@ -209,3 +209,4 @@ def test_dense_recheck_replans_paths_that_jump_a_thin_wall():
     no_retry = PlannerOptions(resolution_rad=0.1, verify_factor=4, try_direct=False, seed=2, max_verify_retries=0)
     r0 = plan_motion(_thin_wall, start, [goal], lo, hi, no_retry)
     assert r0.status is PlanStatus.UNVERIFIED and r0.path == () and "re-check" in r0.reason
+
