@@ -21,12 +21,12 @@ it sits in) are kept out of the tree and checked pairwise against the moving bod
 allowed with, so allowed contacts never mask real ones.
 
 `ignore` (body names, or arm names meaning all of that arm's bodies, treated as absent) selects a
-cached checker: the first query with a new ignore set builds one (~0.1 ms for a 20-box cell), the next
-ones cost a dict lookup. Unknown names in `ignore` are simply absent already.
+cached checker: the first query with a new ignore set builds one (~0.5 ms for a 20-box cell, ~4 ms
+with 1000 extra boxes), the next ones cost a dict lookup. Unknown names in `ignore` are simply absent.
 
 Thread safety: a CollisionScene is NOT thread-safe (pinocchio Data, coal managers and the checker cache
 are mutated by every query). Use one scene per worker thread: `scene.clone()` builds an independent copy
-(shared read-only pinocchio Models, everything else new) in well under a millisecond for the default cell.
+(shared read-only pinocchio Models, everything else new) in ~0.4 ms for a 20-box cell.
 
 API (contract: /work/notes/geometry-interface.md):
     CollisionScene(arms)                          .arm(name), .arm_names
