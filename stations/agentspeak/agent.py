@@ -209,24 +209,20 @@ class Agent:
         if self._waiting or self._parked:
             if self._poll_waiting():
                 work = True
-        if self.mailbox and self._atomic is None:
-            self._handle_message(self.mailbox.popleft())
-            work = True
-        if self.events:
-            if self._atomic is None:
+        if self._atomic is None:
+            if self.mailbox:
+                self._handle_message(self.mailbox.popleft())
+                work = True
+            if self.events:
                 self._handle_event(self.events.popleft())
                 work = True
-            else:
-                ev = self._atomic_event()
-                if ev is not None:
-                    self._handle_event(ev)
-                    work = True
-        a = self._atomic
-        if a is not None:
-            if a.state == RUNNABLE:
-                self._execute(a)
+        elif self.events:
+            ev = self._atomic_event()
+            if ev is not None:
+                self._handle_event(ev)
                 work = True
-        else:
+        a = self._atomic
+        if a is None:
             runnable = self.runnable
             while runnable:
                 it = runnable.popleft()
@@ -234,6 +230,9 @@ class Agent:
                     self._execute(it)
                     work = True
                     break
+        elif a.state == RUNNABLE:
+            self._execute(a)
+            work = True
         if work:
             self.cycles += 1
         return work
@@ -390,9 +389,9 @@ class Agent:
             self._fail_event(ev, "no_applicable", f"no applicable plan for {ev.kind}{to_str(lit.without_annots())}")
             return
         if it is None:
-            it = self._new_intention()
-            fr = Frame(chosen, s, lit, ev.handles)
-            it.stack.append(fr)
+            it = Intention(next(self._ids))
+            self.intentions[it.id] = it
+            it.stack.append(Frame(chosen, s, lit, ev.handles))
         elif ev.tco:
             fr = it.stack[-1]
             if fr.plan.atomic:
@@ -408,6 +407,11 @@ class Agent:
         if chosen.atomic:
             it.atomic += 1
             self._atomic = it
+        else:
+            it.state = RUNNABLE
+            if it is not self._atomic:
+                self.runnable.append(it)
+            return
         self._make_runnable(it)
 
     def _fail_event(self, ev: Event, error: str, msg: str) -> None:
