@@ -141,3 +141,61 @@ def test_first_argument_index_keeps_order() -> None:
     full = [x.args[1] for x in bb.candidates(("at", 2, False)) if x.args[0] == 3]
     assert got == full and got[0] == 1000 and got[-1] == 2000 and 8 not in got
     assert bb.candidates(("at", 2, False), 99) == []
+
+
+# -- properties -------------------------------------------------------------------------------
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_names = st.sampled_from(["a", "b", "c", "gr1", "k1"])
+_vars = [Var(n) for n in "XYZW"]
+
+
+def _ground(depth: int = 2):
+    base = st.one_of(st.integers(-5, 5), st.sampled_from(["s", "t"]), _names.map(atom))
+    if depth == 0:
+        return base
+    sub = _ground(depth - 1)
+    return st.one_of(base, st.builds(lambda f, a: Struct(f, tuple(a)), _names, st.lists(sub, max_size=3)),
+                     st.lists(sub, max_size=3).map(tuple))
+
+
+def _abstract(t, draw_bits: list, mapping: dict):
+    """Replace some subterms of a ground term by variables (consistently)."""
+    if draw_bits and draw_bits.pop():
+        for v, val in mapping.items():
+            if val == t:
+                return v
+        if len(mapping) < len(_vars):
+            v = _vars[len(mapping)]
+            mapping[v] = t
+            return v
+    if type(t) is Struct and t.args:
+        return Struct(t.functor, tuple(_abstract(a, draw_bits, mapping) for a in t.args))
+    if type(t) is tuple:
+        return tuple(_abstract(a, draw_bits, mapping) for a in t)
+    return t
+
+
+@settings(max_examples=300, deadline=None)
+@given(_ground(3), st.lists(st.booleans(), max_size=30))
+def test_a_pattern_unifies_with_its_instances(ground, bits) -> None:
+    mapping: dict = {}
+    pattern = _abstract(ground, list(bits), mapping)
+    for a, b in ((pattern, ground), (ground, pattern)):
+        s: dict = {}
+        trail: list = []
+        assert unify(a, b, s, trail)
+        assert resolve(pattern, s) == ground
+        for v, val in mapping.items():
+            assert resolve(v, s) == val
+        undo(s, trail, 0)
+        assert s == {}
+
+
+@settings(max_examples=300, deadline=None)
+@given(_ground(2), _ground(2))
+def test_ground_terms_unify_iff_equal(a, b) -> None:
+    assert unify(a, b, {}, []) == (a == b)
+    assert parse_term(to_str(a)) == a
