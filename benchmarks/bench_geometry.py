@@ -175,6 +175,39 @@ def engine_figures(quick: bool) -> dict[str, Any]:
     return out
 
 
+def over_zenoh(queries: list[dict]) -> dict[str, Any]:
+    """The same queries through a router and a `geobdi geometry` process: cold pass, then warm pass."""
+    import tempfile
+
+    from bus.config import BusOptions
+    from bus.messages import GeometryRequest
+    from bus.presence import wait_for_roles
+    from bus.session import Bus, open_session
+    from geobdi.supervise import ProcessGroup, free_port, geobdi_command, wait_for_port
+    from geometry_server.client import GeometryClient
+
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    with ProcessGroup(log_dir=Path(tempfile.mkdtemp(prefix="bench-geometry-"))) as group:
+        group.start("router", geobdi_command("router", "--listen", endpoint))
+        wait_for_port(port, 15)
+        group.start("geometry", geobdi_command("geometry", "--connect", endpoint, "--cell", "bench",
+                                               "--speed-factor", "1000", "--seed", "0"))
+        with open_session(BusOptions(cell="bench", connect=(endpoint,))) as session:
+            wait_for_roles(session, "bench", [("geometry", "server")], timeout_s=60)
+            bus = Bus(session, "bench")
+            client = GeometryClient(bus, requester="bench")
+
+            def ask(q: dict) -> dict:
+                r = client.ask(GeometryRequest(q["kind"], q.get("pred", ""), tuple(q.get("args", ())), "bench"))
+                return {"ok": r.ok, "facts": list(r.facts), "error": r.error, "extra": r.extra}
+
+            cold = run_queries(ask, queries)
+            warm = run_queries(ask, queries)
+            bus.close()
+    return {"int_cold_ik": cold, "int_warm_ik": warm}
+
+
 def run(quick: bool = False) -> dict[str, Any]:
     n = 50
     t_build = time.perf_counter()
@@ -201,6 +234,20 @@ def run(quick: bool = False) -> dict[str, Any]:
         "engine": engine_figures(quick),
         "physical_floor_us": {"fcl_box_box": 0.44, "pinocchio_fk": 0.5},
     }
+    remote = over_zenoh(queries)
+    ratio = overhead(warm, remote["int_warm_ik"])
+    result["over_zenoh"] = remote
+    result["zenoh_overhead_p50_ratio"] = ratio
+    result["targets"].update({
+        "zenoh_overhead_p50_ratio_target": 1.15,
+        "zenoh_overhead_p50_ratio_met": all(v is not None and v <= 1.15 for v in ratio.values()),
+        "canMov_planner_p50_met": warm["canMov"]["planner_ms"]["p50"] <= 20.0,
+        "checks_per_s_target": 50_000,
+        "checks_per_s_met": result["checks_default_cell_k1"]["checks_per_s"] >= 50_000,
+    })
+    scaling = result["engine"].get("scaling") if isinstance(result["engine"], dict) else None
+    if isinstance(scaling, dict) and "ratio_1000_over_10" in scaling:
+        result["targets"]["scaling_1000_over_10_met"] = scaling["ratio_1000_over_10"] <= 3.0
     return result
 
 

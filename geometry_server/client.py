@@ -75,7 +75,9 @@ class GeometryClient:
                     fut.set_exception(GeometryUnavailable(key))
 
         payload = self._bus.encode(key, request)
-        self._bus.session.get(key, zenoh.handlers.Callback(on_reply, on_done), payload=payload,
+        # indirect=False: run on zenoh's network thread; the default hop through a helper thread costs
+        # ~1.5 ms per reply. on_reply only decodes and resolves the future, so it never blocks that thread.
+        self._bus.session.get(key, zenoh.handlers.Callback(on_reply, on_done, indirect=False), payload=payload,
                               encoding=zenoh.Encoding(codec.encoding_of(request)), timeout=timeout_s,
                               target=zenoh.QueryTarget.BEST_MATCHING)
         return fut
