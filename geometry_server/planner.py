@@ -25,8 +25,8 @@ Why the pieces are there:
 
 Reproducibility: OMPL's RNGs take their seeds from one process-wide seed generator; plan_motion re-seeds
 it (ompl.util.RNG.setSeed) before building its planner, so a call with the same inputs and seed returns
-the same path. Calls running concurrently in several threads share that generator and are not
-reproducible. All OMPL objects live inside plan_motion (none in module globals), which keeps nanobind's
+the same path. plan_motion may run in several threads at once, each with its own validity function
+over its own CollisionScene (scene.clone()); those calls share that generator and are not reproducible. All OMPL objects live inside plan_motion (none in module globals), which keeps nanobind's
 "leaked instances" warning away at exit.
 """
 

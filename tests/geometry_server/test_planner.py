@@ -210,3 +210,26 @@ def test_dense_recheck_replans_paths_that_jump_a_thin_wall():
     r0 = plan_motion(_thin_wall, start, [goal], lo, hi, no_retry)
     assert r0.status is PlanStatus.UNVERIFIED and r0.path == () and "re-check" in r0.reason
 
+
+
+def test_two_threads_plan_at_once_on_their_own_scenes(walled, arms):
+    import threading
+
+    k1 = arms[0]
+    results: dict[int, list] = {}
+
+    def work(k: int) -> None:
+        sc = walled.clone()
+        valid = sc.validity_fn("k1")
+        results[k] = [plan_motion(valid, LEFT, [RIGHT], k1.lower, k1.upper, PlannerOptions(seed=i, try_direct=False)) for i in range(3)]
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    ref = FclChecker(walled)
+    for plans in results.values():
+        for r in plans:
+            assert r.ok, r.reason
+            assert ref.path_valid("k1", r.path, 0.005)[0]
