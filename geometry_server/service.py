@@ -93,6 +93,10 @@ class GeometryService:
                 raise QueryError(f"unknown request kind {kind!r} (known: {', '.join(KINDS)})")
             reply = getattr(self, f"_do_{kind}")(req)
         except (GeobdiError, ValueError, TypeError, KeyError) as exc:
+            if not isinstance(exc, GeobdiError):
+                # Most of these are missing or mistyped request fields, but a bug raises them too:
+                # keep the traceback in the server log so one is never mistaken for a bad request.
+                log.warning("request %r answered as bad (%s)", request, type(exc).__name__, exc_info=True)
             msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
             if isinstance(exc, KeyError):
                 msg = f"missing field {msg!r}"
