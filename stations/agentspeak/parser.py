@@ -206,6 +206,9 @@ class Parser:
         if self.is_p("<-"):
             self.advance()
             body = self.body(("end",))
+            t = self.tok
+            if t.kind != "end" and (t.kind in ("ia", "atom", "var") or (t.kind == "punct" and t.value in ("!", "!!", "?", "+", "-", "-+", "+>"))):
+                raise self.error(t, f"expected ';' or '.' after a body formula, found {self.describe(t)} (missing ';'?)")
         self.expect_end("a plan")
         return ast.PlanDecl(label, trig, context, body, self.loc(first))
 

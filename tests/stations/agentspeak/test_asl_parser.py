@@ -34,6 +34,7 @@ BAD = [
     ("action a : p <- 3.", 1, 17, "expected a function call or +/- literal in the action-rule body"),
     ("p(X) :- .", 1, 9, "expected a term, found '.'"),
     ("+b <- x = .", 1, 11, "expected a term"),
+    ("+!g <- .print(a) .print(b).", 1, 18, "expected ';' or '.' after a body formula, found '.print' (missing ';'?)"),
 ]
 
 
