@@ -8,7 +8,7 @@ from stations.agentspeak.errors import AslEvalError
 from stations.agentspeak.intentions import Wait
 from stations.agentspeak.plans import DEL_BEL, ADD_BEL, Fail
 from stations.agentspeak.query import EvaluableError, first_solution
-from stations.agentspeak.terms import ANNOTS_SELF, Struct, to_str
+from stations.agentspeak.terms import ANNOTS_SELF, Struct, has_source, to_str
 from stations.agentspeak.unify import resolve, unify
 
 if TYPE_CHECKING:
@@ -17,13 +17,6 @@ if TYPE_CHECKING:
 
 def _is_future(x) -> bool:
     return hasattr(x, "done") and hasattr(x, "result") and callable(x.done)
-
-
-def _source_of(lit: Struct) -> bool:
-    for a in lit.annots:
-        if type(a) is Struct and a.functor == "source" and len(a.args) == 1:
-            return True
-    return False
 
 
 
@@ -175,7 +168,7 @@ def apply_effects(ag: Agent, res, rule, i, op) -> None:
                 if removed is not None:
                     ag._bel_event(DEL_BEL, removed)
         else:
-            if not _source_of(lit):
+            if not has_source(lit.annots):
                 lit = Struct(lit.functor, lit.args, lit.annots + ANNOTS_SELF, lit.neg)
             added = ag.bb.add(lit)
             if added is not None:

@@ -23,21 +23,12 @@ from stations.agentspeak.intentions import (DONE, DROPPED, NOT_HANDLER, RUNNABLE
 from stations.agentspeak.plans import (ADD_ACH, ADD_BEL, ADD_TEST, DEL_ACH, DEL_BEL, DEL_TEST, DELETION_OF,
                                        CompiledProgram, Fail, Plan, compile_plan)
 from stations.agentspeak.query import EvaluableError, Pending, to_query
-from stations.agentspeak.terms import ANNOTS_PERCEPT, ANNOTS_SELF, Struct, Term, Var, atom, source_annots, to_str
+from stations.agentspeak.terms import (ANNOTS_PERCEPT, ANNOTS_SELF, Struct, Term, Var, atom, has_source,
+                                       source_annots, to_str)
 from stations.agentspeak.transport import Message
 from stations.agentspeak.unify import collect_vars, resolve, resolve_fresh, undo, unify
 
 LOG = logging.getLogger(__name__)
-
-def _is_future(x: Any) -> bool:
-    return hasattr(x, "done") and hasattr(x, "result") and callable(x.done)
-
-
-def _source_of(lit: Struct) -> bool:
-    for a in lit.annots:
-        if type(a) is Struct and a.functor == "source" and len(a.args) == 1:
-            return True
-    return False
 
 
 class Agent:
@@ -100,7 +91,7 @@ class Agent:
         for p in program.plans:
             self.add_plan(p)
         for b in program.beliefs:
-            lit = b if _source_of(b) else Struct(b.functor, b.args, b.annots + ANNOTS_SELF, b.neg)
+            lit = b if has_source(b.annots) else Struct(b.functor, b.args, b.annots + ANNOTS_SELF, b.neg)
             added = self.bb.add(lit, at_end=True)
             if added is not None:
                 self._bel_event(ADD_BEL, added)
@@ -699,13 +690,13 @@ class Agent:
                     return g
         if t.ground:
             if t.annots:
-                return t if _source_of(t) else Struct(t.functor, t.args, t.annots + ANNOTS_SELF, t.neg)
+                return t if has_source(t.annots) else Struct(t.functor, t.args, t.annots + ANNOTS_SELF, t.neg)
             return Struct(t.functor, t.args, ANNOTS_SELF, t.neg, True)
         nargs = tuple([resolve_fresh(a, s) for a in t.args])
         annots = t.annots
         if annots:
             annots = tuple([resolve_fresh(a, s) for a in annots])
-            if not _source_of(Struct("x", (), annots)):
+            if not has_source(annots):
                 annots = annots + ANNOTS_SELF
         else:
             annots = ANNOTS_SELF

@@ -214,6 +214,14 @@ def is_ground(t: Term) -> bool:
     return False
 
 
+def has_source(annots: tuple) -> bool:
+    """Is there a ``source(_)`` among these annotations?"""
+    for a in annots:
+        if type(a) is Struct and a.functor == "source" and len(a.args) == 1:
+            return True
+    return False
+
+
 def is_true(t: Term) -> bool:
     return t is TRUE or (type(t) is Struct and t.functor == "true" and not t.args and not t.neg)
 
