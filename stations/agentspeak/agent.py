@@ -583,15 +583,10 @@ class Agent:
         elif k == "act" or k == "timer":
             self._make_runnable(it)
         elif k == "event":
-            self._make_runnable(it)
             it.state = RUNNABLE
-            if it is not self._atomic:
-                # it was appended by _make_runnable; fail it instead of running on
-                try:
-                    self.runnable.remove(it)
-                except ValueError:
-                    pass
-            self._fail(it, Fail("wait_timeout", "timeout in .wait", None))
+            fr = it.stack[-1]
+            op = fr.body[fr.pc - 1] if 0 < fr.pc <= len(fr.body) else None  # the .wait
+            self._fail(it, Fail("wait_timeout", "timeout in .wait", op))
         elif k == "reply":
             unify(w.answer, atom("timeout"), w.scope, None)
             self._make_runnable(it)
