@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 from stations.agentspeak.errors import AslEvalError
 from stations.agentspeak.intentions import Wait
-from stations.agentspeak.plans import DEL_BEL, ADD_BEL, Fail
+from stations.agentspeak.plans import ADD_BEL, DEL_BEL, Fail
 from stations.agentspeak.query import EvaluableError, first_solution
 from stations.agentspeak.terms import ANNOTS_SELF, Struct, has_source, to_str
 from stations.agentspeak.unify import resolve, unify
@@ -19,9 +19,9 @@ def _is_future(x) -> bool:
     return hasattr(x, "done") and hasattr(x, "result") and callable(x.done)
 
 
-
-
 def execute(ag: Agent, it: Intention, fr: Frame, op) -> None:
+    """Run the action of ``op``: an action-rule of the agent, else the environment's action.
+    Resumes a suspended action when ``fr.act`` holds its state."""
     st = fr.act
     if st is not None and st[0] == "env":
         fut = st[1]
@@ -64,6 +64,7 @@ def execute(ag: Agent, it: Intention, fr: Frame, op) -> None:
     if r is False:
         raise Fail("action_failed", f"action {to_str(lit)} failed", op)
     fr.pc += 1
+
 
 def _run_rule(ag: Agent, it: Intention, fr: Frame, op, lit: Struct | None) -> None:
     st = fr.act
@@ -139,6 +140,7 @@ def _run_rule(ag: Agent, it: Intention, fr: Frame, op, lit: Struct | None) -> No
         i += 1
     fr.act = None
     fr.pc += 1
+
 
 def apply_effects(ag: Agent, res, rule, i, op) -> None:
     """STRIPS-style: positive literals are added (source(ag)), negated ones removed."""

@@ -14,7 +14,6 @@ if TYPE_CHECKING:
     from stations.agentspeak.agent import Agent, Intention
 
 
-
 def frames_for(ag: Agent, goal: Struct):
     """(intention, index) of frames whose goal +!g unifies with ``goal``, bottom first."""
     out = []
@@ -28,18 +27,22 @@ def frames_for(ag: Agent, goal: Struct):
                 break
     return out
 
+
 def intends(ag: Agent, goal: Struct) -> bool:
     return bool(frames_for(ag, goal))
+
 
 def desires(ag: Agent, goal: Struct) -> bool:
     if intends(ag, goal):
         return True
     return any(ev.kind == ADD_ACH and unify(goal, ev.lit, {}, None) for ev in ag.events)
 
+
 def remove_events_of(ag: Agent, it: Intention) -> None:
     if any(ev.intention is it for ev in ag.events):
         ag.events = deque(ev for ev in ag.events if ev.intention is not it)
     ag._parked = [p for p in ag._parked if p[2].intention is not it]
+
 
 def drop_intention(ag: Agent, goal: Struct | None, current: Intention | None = None) -> None:
     if goal is None:
@@ -51,6 +54,7 @@ def drop_intention(ag: Agent, goal: Struct | None, current: Intention | None = N
         remove_events_of(ag, it)
         ag._drop_quiet(it)
 
+
 def drop_desire(ag: Agent, goal: Struct) -> None:
     keep = deque()
     for ev in ag.events:
@@ -61,6 +65,7 @@ def drop_desire(ag: Agent, goal: Struct) -> None:
         keep.append(ev)
     ag.events = keep
     drop_intention(ag, goal)
+
 
 def succeed_goal(ag: Agent, goal: Struct) -> None:
     for it, i in frames_for(ag, goal):
@@ -88,6 +93,7 @@ def succeed_goal(ag: Agent, goal: Struct) -> None:
             continue
         keep.append(ev)
     ag.events = keep
+
 
 def fail_goal(ag: Agent, goal: Struct) -> None:
     for it, i in frames_for(ag, goal):

@@ -16,9 +16,8 @@ if TYPE_CHECKING:
     from stations.agentspeak.agent import Agent
 
 
-
-
 def handle(ag: Agent, m: Message) -> None:
+    """Handle one message: a reply to a waiting ask, or a performative (see docs/agentspeak.md)."""
     if m.in_reply_to is not None:
         it = ag._reply_waiters.pop(m.in_reply_to, None)
         if it is not None:
