@@ -147,6 +147,21 @@ def ground_query_ns(n_beliefs: int, reps: int = 20000) -> float:
     return (time.perf_counter_ns() - t0) / reps
 
 
+def first_arg_query_ns(n_beliefs: int, reps: int = 20000) -> float:
+    """``c(K, X)`` with K bound, X free: served by the first-argument index."""
+    from stations.agentspeak.terms import Var
+    ag = Agent("q", None, out=lambda line: None)
+    for i in range(n_beliefs):
+        ag.bb.add(Struct("c", (i, i * 2), ANNOTS_SELF, False), at_end=True)
+    q = QLit(Struct("c", (n_beliefs // 2, Var("X"))))
+    trail: list = []
+    assert first_solution(q, ag, {}, trail)
+    t0 = time.perf_counter_ns()
+    for _ in range(reps):
+        first_solution(q, ag, {}, trail)
+    return (time.perf_counter_ns() - t0) / reps
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="small sizes, one repetition")
@@ -194,6 +209,7 @@ def main(argv=None) -> int:
     result["ground_query_ns"] = gq
     vals = list(gq.values())
     result["ground_query_flat"] = max(vals) < 2.0 * min(vals)
+    result["first_argument_query_ns"] = {str(n): round(first_arg_query_ns(n), 1) for n in sizes}
     print(json.dumps(result, indent=2))
     return 0
 
