@@ -10,6 +10,7 @@ any message.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import types
 import typing
 from collections.abc import Callable
@@ -108,11 +109,11 @@ def encoding_of(cls_or_obj: Any) -> str:
 
 def encode(msg: Any, *, stamp_ns: int, seq: int) -> bytes:
     """The msgpack payload of `msg` with the sender's header."""
-    message_type(msg)  # fail early on unregistered classes
-    body = {f.name: _plain(getattr(msg, f.name)) for f in dataclasses.fields(msg)}
+    mt = message_type(msg)  # fail early on unregistered classes
+    body = {name: getattr(msg, name) for name in _field_names(mt.cls)}
     body[STAMP_FIELD] = stamp_ns
     body[SEQ_FIELD] = seq
-    return msgpack.packb(body, use_bin_type=True)
+    return msgpack.packb(body, use_bin_type=True, default=_default)
 
 
 def parse_encoding(encoding: str) -> tuple[str, str, int]:
@@ -171,16 +172,29 @@ def json_schema(mt: MessageType) -> dict[str, Any]:
 
 # --- internals -------------------------------------------------------------------------------
 
-def _plain(value: Any) -> Any:
+def _default(value: Any) -> Any:
+    """msgpack's hook for what it cannot pack itself: nested dataclasses and numpy values."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, list):
-        return [_plain(v) for v in value]
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    return value
+        return {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
+    if hasattr(value, "tolist"):  # numpy arrays and scalars
+        return value.tolist()
+    if isinstance(value, set | frozenset):
+        return sorted(value)
+    raise TypeError(f"cannot encode a {type(value).__name__} in a message")
+
+
+@functools.cache
+def _field_names(cls: type) -> tuple[str, ...]:
+    return tuple(f.name for f in dataclasses.fields(cls))
+
+
+@functools.cache
+def _field_specs(cls: type) -> tuple[tuple[str, Any, bool, bool], ...]:
+    """(name, type hint, required, is tuple) per field; get_type_hints is slow, so once per class."""
+    hints = typing.get_type_hints(cls)
+    return tuple((f.name, hints[f.name],
+                  f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING,
+                  _is_tuple(hints[f.name])) for f in dataclasses.fields(cls))
 
 
 _CHECKS: dict[Any, tuple[type, ...]] = {str: (str,), int: (int,), float: (int, float), bool: (bool,),
@@ -188,18 +202,17 @@ _CHECKS: dict[Any, tuple[type, ...]] = {str: (str,), int: (int,), float: (int, f
 
 
 def _build(mt: MessageType, key: str, body: dict[str, Any]) -> Any:
-    hints = typing.get_type_hints(mt.cls)
     kwargs: dict[str, Any] = {}
-    for f in dataclasses.fields(mt.cls):
-        if f.name not in body:
-            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-                raise DecodeError(key, mt.schema_name, f"missing field {f.name!r}")
+    for name, hint, required, is_tuple in _field_specs(mt.cls):
+        if name not in body:
+            if required:
+                raise DecodeError(key, mt.schema_name, f"missing field {name!r}")
             continue
-        value = body.pop(f.name)
-        problem = _type_problem(hints[f.name], value)
+        value = body.pop(name)
+        problem = _type_problem(hint, value)
         if problem:
-            raise DecodeError(key, mt.schema_name, f"field {f.name!r}: {problem}")
-        kwargs[f.name] = tuple(value) if _is_tuple(hints[f.name]) and isinstance(value, list) else value
+            raise DecodeError(key, mt.schema_name, f"field {name!r}: {problem}")
+        kwargs[name] = tuple(value) if is_tuple and isinstance(value, list) else value
     # Fields we do not know come from a newer sender of the same version: ignore them, like protobuf.
     return mt.cls(**kwargs)
 

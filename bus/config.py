@@ -27,6 +27,7 @@ class BusOptions:
     connect: tuple[str, ...] = ()
     listen: tuple[str, ...] = ()
     zenoh_config: Path | None = None
+    mode: str = "client"                                  # "client" (through the router) or "peer"
     extra: dict[str, str] = field(default_factory=dict)  # json5 key path -> json5 value, applied last
 
 
@@ -39,6 +40,9 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
                    help="Zenoh endpoint to listen on, repeatable")
     g.add_argument("--zenoh-config", type=Path, default=None, metavar="FILE.json5",
                    help="a Zenoh JSON5 config file; the flags above are applied on top of it")
+    g.add_argument("--mode", choices=("client", "peer"), default="client",
+                   help="client: all traffic through the router (default); peer: also talk directly to the other "
+                        "peers (lower latency; listens on tcp/127.0.0.1:0 unless --listen is given)")
     g.add_argument("--cell", default=None,
                    help=f"cell id that partitions the keys (default {DEFAULT_CELL}, env {CELL_ENV})")
 
@@ -48,7 +52,7 @@ def options_from_args(args: argparse.Namespace) -> BusOptions:
     cell = args.cell or os.environ.get(CELL_ENV) or DEFAULT_CELL
     validate_cell(cell)
     return BusOptions(cell=cell, connect=tuple(args.connect), listen=tuple(args.listen),
-                      zenoh_config=args.zenoh_config)
+                      zenoh_config=args.zenoh_config, mode=getattr(args, "mode", "client"))
 
 
 def validate_cell(cell: str) -> str:
@@ -58,8 +62,9 @@ def validate_cell(cell: str) -> str:
     return cell
 
 
-def build_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
-    """A zenoh.Config for `mode` ("client", "peer" or "router") with multicast scouting off."""
+def build_config(options: BusOptions, mode: str | None = None) -> zenoh.Config:
+    """A zenoh.Config for `mode` (default options.mode: "client", "peer" or "router") with multicast scouting off."""
+    mode = mode or options.mode
     if options.zenoh_config is not None:
         try:
             conf = zenoh.Config.from_file(str(options.zenoh_config))
@@ -78,6 +83,9 @@ def build_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
         _insert(conf, "listen/endpoints", json.dumps(list(options.listen)))
     elif mode == "client":
         _insert(conf, "listen/endpoints", "[]")
+    elif mode == "peer":
+        # Other peers learn this endpoint from the router (gossip) and connect to it directly.
+        _insert(conf, "listen/endpoints", '["tcp/127.0.0.1:0"]')
     for key, value in options.extra.items():
         _insert(conf, key, value)
     return conf
@@ -87,7 +95,7 @@ def router_config(listen: Sequence[str], options: BusOptions | None = None) -> z
     """Config of a router listening on `listen` (default the well-known endpoint)."""
     base = options or BusOptions()
     opts = BusOptions(cell=base.cell, connect=base.connect, listen=tuple(listen) or (DEFAULT_ENDPOINT,),
-                      zenoh_config=base.zenoh_config, extra=base.extra)
+                      zenoh_config=base.zenoh_config, mode="router", extra=base.extra)
     return build_config(opts, mode="router")
 
 

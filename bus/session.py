@@ -17,8 +17,8 @@ from bus.errors import BusConnectError
 log = logging.getLogger(__name__)
 
 
-def open_session(options: BusOptions, mode: str = "client") -> zenoh.Session:
-    """Open a session; a client with no reachable router raises BusConnectError at once."""
+def open_session(options: BusOptions, mode: str | None = None) -> zenoh.Session:
+    """Open a session (mode default: options.mode); a client with no reachable router raises BusConnectError."""
     conf = build_config(options, mode=mode)
     try:
         return zenoh.open(conf)
