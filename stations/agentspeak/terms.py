@@ -278,7 +278,8 @@ def to_str(t: Term) -> str:
         return "[" + ",".join(map(to_str, t.items)) + "|" + to_str(t.tail) + "]"
     if tt is Expr:
         if t.b is None:
-            return "(-" + to_str(t.a) + ")"
+            # "(- 3)" keeps the space: "(-3)" would read back as the number -3
+            return ("(- " if type(t.a) in (int, float) else "(-") + to_str(t.a) + ")"
         return "(" + to_str(t.a) + _op_text(t.op) + to_str(t.b) + ")"
     if tt is PlanTerm:
         return t.text

@@ -181,3 +181,14 @@ def test_term_round_trip(t) -> None:
     assert to_str(again) == to_str(parsed)
     if getattr(parsed, "ground", False) or isinstance(parsed, (int, float, str)):
         assert again == parsed
+
+
+PIECES = list("abXY_01 .,;:!?+-*/<>=&|~@()[]{}\"'\\\n\t") + ["<-", ":-", "if", "else", "not", "action", ".print"]
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.lists(st.sampled_from(PIECES), max_size=40).map("".join))
+def test_any_text_gives_diagnostics_not_crashes(src: str) -> None:
+    for d in check_program(src, "fuzz.asl"):
+        assert d.loc.line >= 1 and d.loc.col >= 1
+        d.format()
