@@ -35,6 +35,14 @@ def _read(path: str) -> str | None:
         return None
 
 
+def _lint(text: str, path: str) -> None:
+    """Print the lint warnings of a source that parses (they never change the exit code)."""
+    from stations.agentspeak.parser import lint_program, parse_program
+    from stations.agentspeak.stdlib import INTERNAL_ACTIONS
+    for d in lint_program(parse_program(text, path), INTERNAL_ACTIONS):
+        print(d.format(), file=sys.stderr)
+
+
 def _check(args: argparse.Namespace) -> int:
     from stations.agentspeak.parser import check_program
     bad = 0
@@ -50,6 +58,7 @@ def _check(args: argparse.Namespace) -> int:
             bad += 1
             print(f"{f}: {len(diags)} error(s)", file=sys.stderr)
         else:
+            _lint(text, f)
             print(f"{f}: ok")
     return 1 if bad else 0
 
@@ -73,6 +82,7 @@ def _run(args: argparse.Namespace) -> int:
                 print(d.format(), file=sys.stderr)
             failed = True
             continue
+        _lint(text, f)
         name = Path(f).stem
         if name in names:
             print(f"{f}: error: a second agent named '{name}'", file=sys.stderr)

@@ -22,15 +22,16 @@ class Location:
 
 @dataclass(frozen=True, slots=True)
 class Diagnostic:
-    """One parse error: where, what, and how long the culprit is (for the carets)."""
+    """One parse error (or lint warning): where, what, and how long the culprit is (for the carets)."""
 
     loc: Location
     message: str
     length: int = 1
+    severity: str = "error"
 
     def format(self) -> str:
         """``file:line:col: message``, then the source line and carets under the culprit."""
-        head = f"{self.loc}: error: {self.message}"
+        head = f"{self.loc}: {self.severity}: {self.message}"
         if not self.loc.text:
             return head
         line = self.loc.text.rstrip("\n").expandtabs(1)

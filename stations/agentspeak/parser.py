@@ -572,3 +572,48 @@ def parse_plans(text: str, file: str = "<plan>") -> list[ast.PlanDecl]:
     if prog.beliefs or prog.rules or prog.goals or prog.actions:
         raise AslSyntaxError([Diagnostic(Location(file, 1, 1, text.split("\n")[0]), "expected only plans")])
     return prog.plans
+
+
+def lint_program(prog: ast.Program, known_internal_actions) -> list[Diagnostic]:
+    """Warnings for a parsed program: internal actions nobody defines (a typo, or one that
+    Python code must register before the agent runs)."""
+    out: list[Diagnostic] = []
+
+    def visit_term(t, loc: Location, exact: bool = False) -> None:
+        # ``exact``: the term starts at ``loc`` (a body formula); else loc is the enclosing formula's
+        if type(t) is Struct:
+            if t.functor.startswith(".") and t.functor not in known_internal_actions:
+                out.append(Diagnostic(loc, f"unknown internal action {t.functor} (unless Python code registers it)",
+                                      len(t.functor) if exact else 1, "warning"))
+            for a in t.args:
+                visit_term(a, loc)
+        elif type(t) is tuple:
+            for a in t:
+                visit_term(a, loc)
+        elif type(t) is PlanTerm and t.plan.body:
+            visit_body(t.plan.body)
+
+    def visit_body(body: list) -> None:
+        for f in body:
+            if f.kind == "if":
+                for c, b in f.branches:
+                    visit_term(c, f.loc)
+                    visit_body(b)
+                if f.else_body:
+                    visit_body(f.else_body)
+            elif f.kind in ("while", "for"):
+                visit_term(f.cond, f.loc)
+                visit_body(f.body)
+            else:
+                visit_term(f.term, f.loc, f.kind == "ia")
+
+    for p in prog.plans:
+        if p.context is not None:
+            visit_term(p.context, p.loc)
+        visit_body(p.body)
+    for r in prog.rules:
+        visit_term(r.body, r.loc)
+    for a in prog.actions:
+        if a.precondition is not None:
+            visit_term(a.precondition, a.loc)
+    return out

@@ -79,3 +79,13 @@ def test_check_reports_every_error(tmp_path: Path) -> None:
     assert f"{bad}: 3 error(s)" in r.stderr
     assert "^" in r.stderr
     assert geobdi("check", str(good)).returncode == 0
+
+
+def test_unknown_internal_actions_are_warned_about(tmp_path: Path) -> None:
+    f = tmp_path / "typo.asl"
+    f.write_text("!g.\n+!g <- .pirnt(x).\n")
+    r = geobdi("check", str(f))
+    assert r.returncode == 0
+    assert f"{f}:2:8: warning: unknown internal action .pirnt" in r.stderr
+    r = geobdi("run", str(f))
+    assert r.returncode == 0 and "unknown internal action .pirnt" in r.stderr
