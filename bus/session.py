@@ -26,6 +26,32 @@ def open_session(options: BusOptions, mode: str | None = None) -> zenoh.Session:
         raise BusConnectError(options.connect or _configured_endpoints(conf), _short(str(exc))) from None
 
 
+def open_session_or_router(options: BusOptions) -> tuple[zenoh.Session, bool]:
+    """Open a client session; when no router answers at the *default* endpoint, become the router there.
+
+    Lets a newcomer run a server (`geobdi geometry`) in one terminal and clients in another without
+    starting `geobdi router` first. Returns (session, embedded). Explicit --connect or a config file
+    never fall back: a wrong address stays an error.
+    """
+    try:
+        return open_session(options), False
+    except BusConnectError:
+        if options.connect or options.zenoh_config is not None or options.mode != "client":
+            raise
+    import os
+
+    from bus.config import DEFAULT_ENDPOINT, ENDPOINT_ENV, router_config
+
+    endpoint = os.environ.get(ENDPOINT_ENV, DEFAULT_ENDPOINT)
+    try:
+        session = zenoh.open(router_config([endpoint], options))
+    except zenoh.ZError as exc:
+        raise BusConnectError((endpoint,), f"no router answers and this process cannot listen there either: "
+                                           f"{_short(str(exc))}") from None
+    log.info("no router at %s: this process is the cell's router there", endpoint)
+    return session, True
+
+
 class Bus:
     """One process's view of the bus: a session, its cell, and stamped, sequenced typed puts."""
 

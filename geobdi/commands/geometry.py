@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Load the cell, serve until SIGINT/SIGTERM."""
-    from bus.session import Bus, open_session
+    from bus.session import Bus, open_session_or_router
     from geometry_server.server import GeometryServer
     from geometry_server.service import GeometryService
 
@@ -41,7 +41,11 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    with open_session(options) as session:
+    session, embedded = open_session_or_router(options)
+    if embedded:
+        print("geobdi geometry: no router found, so this process is the router (clients connect as usual)",
+              file=sys.stderr, flush=True)
+    with session:
         bus = Bus(session, options.cell)
         server = GeometryServer(bus, service, workers=args.workers)
         server_box.append(server)

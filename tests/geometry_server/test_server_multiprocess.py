@@ -108,3 +108,22 @@ def test_no_server_is_a_clear_error(router) -> None:
             raise AssertionError("expected GeometryUnavailable")
         except GeometryUnavailable as exc:
             assert "no geometry server answers on cell/empty/geometry/int" in str(exc)
+
+
+def test_server_without_a_router_becomes_the_router(procs, monkeypatch) -> None:
+    """Two terminals, as a newcomer does it: `geobdi geometry`, then `geobdi query` (no --connect anywhere)."""
+    from geobdi.supervise import free_port
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    monkeypatch.setenv("GEOBDI_CONNECT", endpoint)  # the "default" endpoint, on a free port for the test
+    procs.env["GEOBDI_CONNECT"] = endpoint
+    procs.start("geometry", geobdi_command("geometry", "--cell", CELL))
+    deadline = time.monotonic() + 60
+    while True:
+        res = run_geobdi("query", "canMov", "k1", "curr", "gr1", "--json", "--cell", CELL, timeout_s=60)
+        if res.returncode == 0 or time.monotonic() > deadline:
+            break
+        time.sleep(0.5)
+    assert res.returncode == 0, res.stderr + procs.output("geometry")
+    assert json.loads(res.stdout)["ok"] is True
+    assert "this process is the router" in procs.output("geometry")
