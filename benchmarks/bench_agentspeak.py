@@ -175,10 +175,13 @@ def main(argv=None) -> int:
         sizes = (100, 10_000, 1_000_000)
     units = {"subgoal_recursion": n_sub, "belief_churn": n_churn,
              "achieve_pingpong": n_msgs, "tell_pingpong": n_msgs}
+    unit_names = {"subgoal_recursion": "subgoals", "belief_churn": "items (one +item and one -item each)",
+                  "achieve_pingpong": "messages (both directions counted)",
+                  "tell_pingpong": "messages (both directions counted)"}
     result: dict = {"python": sys.version.split()[0], "cpu_count": os.cpu_count(), "workloads": {}}
     for name, srcs in programs(n_sub, n_churn, n_msgs).items():
         ours_dt, ours_out = best_of(run_ours, srcs, repeat)
-        entry = {"units": units[name], "ours_s": round(ours_dt, 4),
+        entry = {"units": units[name], "unit": unit_names[name], "ours_s": round(ours_dt, 4),
                  "ours_units_per_s": round(units[name] / ours_dt), "ours_output": ours_out}
         if not args.no_peer:
             peer_dt, peer_out = best_of(run_peer, srcs, repeat)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import itertools
 import logging
 import random
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterable
@@ -72,6 +73,7 @@ class Agent:
         self._parked: list[tuple] = []
         self._atomic: Intention | None = None
         self._percepts_new: list | None = None
+        self._percepts_lock = threading.Lock()  # set_percepts may come from another thread
         self._percepts: dict = {}
         self._eval_cache = None
         self.stop_requested = False
@@ -147,7 +149,8 @@ class Agent:
                 from stations.agentspeak.parser import parse_term
                 lit = parse_term(lit)
             lits.append(lit)
-        self._percepts_new = lits
+        with self._percepts_lock:
+            self._percepts_new = lits
 
     def deliver(self, message: Message) -> None:
         """Put an incoming message in the mailbox (transports call this)."""
@@ -267,8 +270,9 @@ class Agent:
         return None
 
     def _perceive(self) -> None:
-        new = self._percepts_new
-        self._percepts_new = None
+        with self._percepts_lock:
+            new = self._percepts_new
+            self._percepts_new = None
         cur = self._percepts
         nd: dict = {}
         for lit in new:
