@@ -14,7 +14,8 @@ from bus.config import add_config_arguments, options_from_args
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `geobdi query`."""
-    parser.add_argument("pred", help="the predicate, e.g. canMov, canMovGr, att, vol, coll, near")
+    parser.add_argument("pred", help="the predicate (canMov, canMovGr, canPlace, att, vol, coll, near) or a request "
+                                     "kind (attach, detach, add_body, move_body, set_q, world, describe)")
     parser.add_argument("args", nargs="*", help="its arguments; `curr` is the current pose, `null` an unused one")
     add_config_arguments(parser)
     kind = parser.add_mutually_exclusive_group()
@@ -31,6 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 FACT_PREDICATES = {"att", "vol", "coll", "near"}
+KIND_WORDS = {"attach", "detach", "add_body", "move_body", "set_q", "world", "describe"}  # PRED names the kind
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,7 +42,15 @@ def run(args: argparse.Namespace) -> int:
     from geometry_server.client import GeometryClient
 
     options = options_from_args(args)
-    kind = "act" if args.act else args.kind or ("facts" if args.pred in FACT_PREDICATES else "int")
+    pred = args.pred
+    if args.act:
+        kind = "act"
+    elif args.kind:
+        kind = args.kind
+    elif pred in KIND_WORDS:
+        kind, pred = pred, ""
+    else:
+        kind = "facts" if pred in FACT_PREDICATES else "int"
     params = {}
     for item in args.param:
         key, sep, value = item.partition("=")
@@ -54,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     with open_session(options) as session:
         bus = Bus(session, options.cell)
         reply = GeometryClient(bus, requester="cli").ask(
-            GeometryRequest(kind, args.pred, tuple(args.args), "cli", params), args.timeout)
+            GeometryRequest(kind, pred, tuple(args.args), "cli", params), args.timeout)
         bus.close()
     if args.json:
         doc = {"ok": reply.ok, "facts": list(reply.facts), "plan": reply.plan, "reason": reply.reason,
