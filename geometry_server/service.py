@@ -334,6 +334,11 @@ class GeometryService:
             raise QueryError("add_body needs a 'type', an 'epc' or a 'shape' with 'size'")
         cls = str(req.get("class", spec.cls if spec else "obstacle"))
         with self.world.lock:
+            if epc is not None:
+                # One tag is one physical object: a second sighting must not make a second body.
+                holder = next((b for b in w.bodies.values() if b.epc == str(epc)), None)
+                if holder is not None:
+                    raise QueryError(f"EPC {epc!r} is already {holder.symbol or holder.name}")
             symbol = req.get("symbol") or (w.next_symbol("gr") if cls == "gripper" else req.get("name"))
             name = str(req.get("name") or symbol)
             if not name:

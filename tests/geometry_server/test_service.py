@@ -162,3 +162,15 @@ def test_the_papers_examples_read_literally(service: GeometryService) -> None:
     assert r["ok"] and r["phi"] == ["reachable(k1,gr1,pc)"]
     r = h({"kind": "act", "pred": "canMovGr", "args": ["k1", "gr1", "curr", "pc"]})
     assert r["ok"] and r["facts"][:2] == ["at(k1,pc)", "~at(k1,gr1)"]
+
+
+def test_an_epc_already_in_the_world_is_refused() -> None:
+    from geometry_server.service import GeometryService
+
+    s = GeometryService.from_config(None, seed=0, speed_factor=1000.0)
+    first = s.handle({"kind": "add_body", "epc": "urn:epc:id:sgtin:4012345.066601.7", "slot": 5})
+    assert first["ok"] and "gripper(gr7)" in first["facts"]
+    again = s.handle({"kind": "add_body", "epc": "urn:epc:id:sgtin:4012345.066601.7", "slot": 6})
+    assert not again["ok"] and again["error"] == "EPC 'urn:epc:id:sgtin:4012345.066601.7' is already gr7"
+    known = s.handle({"kind": "add_body", "epc": "urn:epc:id:sgtin:4012345.066601.1", "slot": 6})
+    assert not known["ok"] and "is already gr1" in known["error"]
