@@ -65,10 +65,13 @@ def _run_with_progress(replayer, stop: threading.Event, total: int):
 
     with Progress(TextColumn("replay"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                   transient=True) as progress:
-        task = progress.add_task("replay", total=replayer.total() if total else None)
+        per_pass = replayer.total() if total else 0
+        task = progress.add_task("replay", total=per_pass or None)
 
         def tick(n: int) -> None:
-            if n % 50 == 0:
-                progress.update(task, completed=n % (progress.tasks[0].total or n + 1))
+            if n % 50 == 0 or n % max(per_pass, 1) == 0:
+                progress.update(task, completed=(n - 1) % per_pass + 1 if per_pass else n)
 
-        return replayer.run(stop, on_message=tick)
+        stats = replayer.run(stop, on_message=tick)
+        progress.update(task, completed=per_pass)
+        return stats
