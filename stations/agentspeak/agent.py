@@ -375,7 +375,7 @@ class Agent:
             self._eval_cache = None
             if ev.cache is None:
                 ev.cache = {}
-            self._parked.append((p.future, p.key, ev))
+            self._parked.append((p, ev))
             return
         self._eval_cache = None
         if chosen is None:
@@ -439,7 +439,7 @@ class Agent:
                 if it.cache is None:
                     it.cache = {}
                 w = Wait("eval", p.future)
-                w.key = p.key
+                w.key = p
                 self._wait(it, w)
                 return
             except Fail as f:
@@ -548,13 +548,13 @@ class Agent:
         did = False
         if self._parked:
             still = []
-            for fut, key, ev in self._parked:
-                if fut.done():
-                    ev.cache[key] = _result_or_error(fut)
+            for p, ev in self._parked:
+                if p.future.done():
+                    ev.cache[p.key] = p.answer()
                     self.events.appendleft(ev)
                     did = True
                 else:
-                    still.append((fut, key, ev))
+                    still.append((p, ev))
             self._parked = still
         if not self._waiting:
             return did
@@ -582,7 +582,7 @@ class Agent:
         if k == "eval":
             if it.cache is None:
                 it.cache = {}
-            it.cache[w.key] = _result_or_error(w.future)
+            it.cache[w.key.key] = w.key.answer()
             self._make_runnable(it)
         elif k == "act" or k == "timer":
             self._make_runnable(it)
@@ -821,25 +821,3 @@ class Agent:
 
     def fail_goal(self, goal: Struct) -> None:
         goals.fail_goal(self, goal)
-
-
-def _result_or_error(fut):
-    try:
-        return fut.result()
-    except Exception as exc:  # noqa: BLE001 - reported where the result is used
-        return _FutureError(exc)
-
-
-class _FutureError:
-    """A failed evaluable future, kept in the evaluation cache so the re-evaluation reports it."""
-
-    __slots__ = ("exc",)
-
-    def __init__(self, exc: BaseException) -> None:
-        self.exc = exc
-
-    def done(self) -> bool:
-        return True
-
-    def result(self):
-        raise self.exc

@@ -41,7 +41,7 @@ def desires(ag: Agent, goal: Struct) -> bool:
 def remove_events_of(ag: Agent, it: Intention) -> None:
     if any(ev.intention is it for ev in ag.events):
         ag.events = deque(ev for ev in ag.events if ev.intention is not it)
-    ag._parked = [p for p in ag._parked if p[2].intention is not it]
+    ag._parked = [p for p in ag._parked if p[1].intention is not it]
 
 
 def drop_intention(ag: Agent, goal: Struct | None, current: Intention | None = None) -> None:

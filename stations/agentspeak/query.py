@@ -20,11 +20,50 @@ _NONE = ()
 
 
 class Pending(Exception):
-    """An evaluable predicate's answer is not ready: wait on ``future``, then evaluate again."""
+    """An evaluable predicate's answer is not ready: wait on ``future``, then evaluate again.
 
-    def __init__(self, future: Any, key: tuple) -> None:
+    ``key`` names the call with its unbound variables replaced by position markers, so the
+    re-evaluation (whose fresh variables are new objects) finds the answer; ``args`` are the
+    arguments of the call the answer belongs to.
+    """
+
+    def __init__(self, future: Any, key: tuple, args: tuple) -> None:
         self.future = future
         self.key = key
+        self.args = args
+
+    def answer(self) -> Answer:
+        """The completed future's answer, to keep in an evaluation cache under ``key``."""
+        try:
+            return Answer(self.args, self.future.result(), None)
+        except Exception as exc:  # noqa: BLE001 - reported where the answer is used
+            return Answer(self.args, None, exc)
+
+
+class Answer:
+    """A remembered evaluable answer: the call's arguments, and its result or its exception."""
+
+    __slots__ = ("args", "result", "error")
+
+    def __init__(self, args: tuple, result: Any, error: BaseException | None) -> None:
+        self.args = args
+        self.result = result
+        self.error = error
+
+
+def _call_key(functor: str, args: tuple) -> tuple:
+    if all(type(a) is not Var for a in args):
+        return (functor, args)
+    seen: list = []
+    norm = []
+    for a in args:
+        if type(a) is Var:
+            if a not in seen:
+                seen.append(a)
+            norm.append(("$var", seen.index(a)))
+        else:
+            norm.append(a)
+    return (functor, tuple(norm))
 
 
 class EvaluableError(AslError):
@@ -338,11 +377,17 @@ def _match_annots(pa, b, s, trail):
 
 def _solve_evaluable(ag, fn, lit: Struct, s, trail):
     args = tuple([resolve(a, s) for a in lit.args])
-    key = (lit.functor, args)
+    key = _call_key(lit.functor, args)
     cache = ag._eval_cache
     name = f"{lit.functor}/{len(args)}"
+    base = args
     if cache is not None and key in cache:
-        res = cache[key]
+        ans = cache[key]
+        if ans.error is not None:
+            exc = ans.error
+            raise EvaluableError(f"evaluable predicate {name} failed: {type(exc).__name__}: {exc}") from exc
+        res = ans.result
+        base = ans.args
     else:
         try:
             res = fn(*args)
@@ -354,17 +399,19 @@ def _solve_evaluable(ag, fn, lit: Struct, s, trail):
                 raise EvaluableError(f"evaluable predicate {name} returned a coroutine but the agent "
                                      "has no event_loop")
             res = asyncio.run_coroutine_threadsafe(res, loop)
-    if hasattr(res, "done") and hasattr(res, "result") and callable(res.done):
-        if not res.done():
-            raise Pending(res, key)
-        try:
-            res = res.result()
-        except Exception as exc:  # noqa: BLE001
-            raise EvaluableError(f"evaluable predicate {name} failed: {type(exc).__name__}: {exc}") from exc
-    return _evaluable_solutions(res, args, s, trail)
+        if hasattr(res, "done") and hasattr(res, "result") and callable(res.done):
+            if not res.done():
+                raise Pending(res, key, args)
+            try:
+                res = res.result()
+            except Exception as exc:  # noqa: BLE001
+                raise EvaluableError(f"evaluable predicate {name} failed: {type(exc).__name__}: {exc}") from exc
+    return _evaluable_solutions(res, args, base, s, trail)
 
 
-def _evaluable_solutions(res, args, s, trail):
+def _evaluable_solutions(res, args, base, s, trail):
+    """Unify each solution with ``args``; dict solutions are keyed by the variables of ``base``
+    (the arguments of the call that produced them)."""
     if res is True or res is TRUE:
         yield None
         return
@@ -372,20 +419,14 @@ def _evaluable_solutions(res, args, s, trail):
         return
     for sol in res:
         mark = len(trail)
-        ok = True
         if isinstance(sol, dict):
-            for k, v in sol.items():
-                if not unify(k, v, s, trail):
+            sol = tuple([resolve(a, sol) for a in base])
+        ok = len(sol) == len(args)
+        if ok:
+            for x, y in zip(args, sol):
+                if not unify(x, y, s, trail):
                     ok = False
                     break
-        else:
-            if len(sol) != len(args):
-                ok = False
-            else:
-                for x, y in zip(args, sol):
-                    if not unify(x, y, s, trail):
-                        ok = False
-                        break
         if ok:
             yield None
         undo(s, trail, mark)
@@ -488,5 +529,5 @@ def all_solutions(q: Query, ag, s: dict, template: Term) -> list:
     return out
 
 
-__all__ = ["Pending", "EvaluableError", "Query", "Rule", "to_query", "first_solution", "all_solutions",
+__all__ = ["Pending", "Answer", "EvaluableError", "Query", "Rule", "to_query", "first_solution", "all_solutions",
            "QLit", "QAnd", "QOr", "QNot", "QCompare", "QUnify", "QEqual", "QUniv", "QIA", "QDynamic"]

@@ -361,3 +361,39 @@ def test_dropped_intentions_are_kept_as_runtime_errors() -> None:
     assert isinstance(err, AslRuntimeError)
     assert (err.agent, err.plan, err.loc.file, err.loc.line) == ("k1", "+!t", "k1.asl", 3)
     assert str(err) == warns[0]
+
+
+def test_pending_evaluable_inside_a_rule_with_free_variables() -> None:
+    # the rule renames its variables at each evaluation: the answer must still be found
+    src = """
+    reachable(T) :- canMov(k1, curr, T) & T \\== rack.
+    !go.
+    +!go : reachable(Where) <- .print("go to ", Where).
+    """
+    ag, out, _ = make(src)
+    fut: Future = Future()
+    calls = []
+
+    def can_mov(k, c, t):
+        calls.append(t)
+        return fut
+    ag.register_evaluable("canMov", 3, can_mov)
+    for _ in range(5):
+        ag.step()
+    assert out == [] and len(calls) == 1
+    t_var = calls[0]
+    fut.set_result([{t_var: atom("rack")}, {t_var: atom("pc")}])  # dict solutions keyed by the call's Var
+    run_idle(ag)
+    assert out == ["[ag] go to pc"] and len(calls) == 1
+
+
+def test_failed_evaluable_future_makes_the_plan_not_applicable() -> None:
+    ag, out, warns = make("!g. +!g : remote(1) <- .print(yes). +!g <- .print(no).")
+    fut: Future = Future()
+    ag.register_evaluable("remote", 1, lambda x: fut)
+    for _ in range(3):
+        ag.step()
+    fut.set_exception(TimeoutError("geometry server did not answer"))
+    run_idle(ag)
+    assert out == ["[ag] no"]
+    assert len(warns) == 1 and "TimeoutError: geometry server did not answer" in warns[0]
