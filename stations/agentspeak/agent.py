@@ -630,7 +630,18 @@ class Agent:
             self.warn(self._failure_text(f, None))
             return
         stack = it.stack
-        for i in range(len(stack) - 1, -1, -1):
+        start = len(stack) - 1
+        top = stack[start] if stack else None
+        if ge is None and top is not None and top.handles is not NOT_HANDLER:
+            # A -!g plan itself failed. As Jason 3 does, the search goes on below g: the goal
+            # that called g may handle it (this is how "g still fails" is written: -!g ... .fail).
+            h = top.handles
+            start -= 1
+            if h is not None:
+                while start >= 0 and stack[start] is not h:
+                    start -= 1
+                start -= 1
+        for i in range(start, -1, -1):
             fr = stack[i]
             k = fr.plan.kind
             lit = fr.event

@@ -50,7 +50,11 @@ def ia_my_name(ag, it, s, trail, args):
 @internal(".fail")
 def ia_fail(ag, it, s, trail, args):
     annots = tuple(_r(args, s))
-    raise Fail("ia_failed", "fail", None, annots=annots)
+    error = "ia_failed"
+    for a in annots:
+        if type(a) is Struct and a.functor == "error" and len(a.args) == 1 and type(a.args[0]) is Struct:
+            error = a.args[0].functor
+    raise Fail(error, ".fail", None, annots=annots)
 
 
 @internal(".stopMAS")
