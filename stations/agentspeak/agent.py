@@ -439,7 +439,7 @@ class Agent:
                 if it.cache is None:
                     it.cache = {}
                 w = Wait("eval", p.future)
-                w.key = p
+                w.pending = p
                 self._wait(it, w)
                 return
             except Fail as f:
@@ -582,7 +582,7 @@ class Agent:
         if k == "eval":
             if it.cache is None:
                 it.cache = {}
-            it.cache[w.key.key] = w.key.answer()
+            it.cache[w.pending.key] = w.pending.answer()
             self._make_runnable(it)
         elif k == "act" or k == "timer":
             self._make_runnable(it)

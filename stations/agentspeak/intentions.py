@@ -5,8 +5,13 @@ from __future__ import annotations
 from stations.agentspeak.plans import Plan
 from stations.agentspeak.terms import Struct, to_str
 
-RUNNABLE, SUSPENDED, WAITING, DONE, DROPPED = 0, 1, 2, 3, 4
-NOT_HANDLER = False  # Frame.handles of an ordinary frame
+# Intention states (plain ints: they are tested on every cycle)
+RUNNABLE = 0   # in the round-robin queue (or the atomic intention, run directly)
+SUSPENDED = 1  # held by an event it posted (a subgoal, a test goal plan, a failure handler)
+WAITING = 2    # waits on a future, a timer, an awaited event or an answer (see Wait)
+DONE = 3       # finished: its last frame ended
+DROPPED = 4    # dropped: unhandled failure, .drop_intention, .drop_desire
+NOT_HANDLER = False  # Frame.handles of an ordinary frame (a -!g frame holds the +!g frame it handles)
 
 
 class Event:
@@ -46,13 +51,13 @@ class Frame:
 class Wait:
     """Why an intention waits: kind eval|act|timer|event|reply, and what it waits on."""
 
-    __slots__ = ("kind", "future", "deadline", "key", "trigger", "pattern", "answer", "msg_id", "scope")
+    __slots__ = ("kind", "future", "deadline", "pending", "trigger", "pattern", "answer", "msg_id", "scope")
 
     def __init__(self, kind: str, future=None, deadline: int | None = None) -> None:
         self.kind = kind
         self.future = future
         self.deadline = deadline
-        self.key = None
+        self.pending = None  # kind eval: the query.Pending that is waited on
         self.trigger = None
         self.pattern = None
         self.answer = None
@@ -61,6 +66,8 @@ class Wait:
 
 
 class Intention:
+    """A stack of frames (the bottom one started by an external event) and its scheduling state."""
+
     __slots__ = ("id", "stack", "state", "atomic", "wait", "cache")
 
     def __init__(self, iid: int) -> None:
