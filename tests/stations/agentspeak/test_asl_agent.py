@@ -397,3 +397,34 @@ def test_failed_evaluable_future_makes_the_plan_not_applicable() -> None:
     run_idle(ag)
     assert out == ["[ag] no"]
     assert len(warns) == 1 and "TimeoutError: geometry server did not answer" in warns[0]
+
+
+def test_atomic_plan_holds_the_agent_while_an_action_awaits_feedback() -> None:
+    src = """
+    !move.
+    !other.
+    @m[atomic] +!move <- slow(1); .print(moved).
+    +!other <- .print(o1).
+    """
+    env = FakeEnv()
+    ag, out, _ = make(src, environment=env)
+    for _ in range(3):
+        ag.step()
+    assert env.futures  # the atomic plan is waiting on slow(1)
+    ag.deliver(Message("tell", "x", "ag", parse_term("hello"), "x.1"))
+    for _ in range(20):
+        ag.step()
+    assert out == [] and ag.query("hello") == []  # no other intention, no message while atomic
+    env.futures[0].set_result(True)
+    run_idle(ag)
+    assert out == ["[ag] moved", "[ag] o1"] and ag.query("hello[source(x)]") == [{}]
+
+
+def test_importing_the_interpreter_stays_light() -> None:
+    import subprocess
+    import sys
+    code = ("import sys, stations.agentspeak; "
+            "print(sorted(m for m in ('zenoh', 'ompl', 'pinocchio', 'fcl', 'coal', 'numpy') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                       cwd=str(__import__("pathlib").Path(__file__).resolve().parents[3]))
+    assert r.stdout.strip() == "[]"
