@@ -66,7 +66,7 @@ class Recorder:
         self._clock_ns = clock_ns
         self._lock = threading.Lock()
         self._stats = RecorderStats()
-        self._channels: dict[tuple[str, str, str, bool], int] = {}
+        self._routes: dict[tuple[str, str, bool], _Route] = {}
         self._schemas: dict[str, int] = {}
         self._stream: BinaryIO | None = None
         self._writer: Writer | None = None
@@ -114,21 +114,20 @@ class Recorder:
         key = str(sample.key_expr)
         data = sample.payload.to_bytes()
         encoding = str(sample.encoding)
-        kind = "put" if sample.kind == zenoh.SampleKind.PUT else "delete"
-        publish_ns, seq, raw, type_name = log_ns, 0, False, ""
-        presence = keys.parse_alive(key) is not None
-        if kind == "put" and not presence:
-            publish_ns, seq, raw, type_name = _header(data, encoding, log_ns)
+        put = sample.kind == zenoh.SampleKind.PUT
+        route = self._routes.get((key, encoding, put))
+        if route is None:
+            route = self._routes[(key, encoding, put)] = _Route(key, encoding, put)
+        publish_ns, seq, raw = log_ns, 0, route.foreign
+        if route.has_header:
+            publish_ns, seq, raw = _header(data, log_ns)
         try:
             with self._lock:
                 if self._writer is None or self._finished:
                     return
-                channel = self._channels.get((key, encoding, kind, raw))
-                if channel is None:
-                    channel = self._register(key, encoding, kind, raw, type_name, presence)
-                    if raw:
-                        log.warning("%s: payload with encoding %r is not a msgpack message; recorded raw "
-                                    "(further ones on this key are only counted)", key, encoding)
+                channel = route.raw_channel if raw else route.channel
+                if channel < 0:
+                    channel = self._register(route, raw)
                 self._writer.add_message(channel, log_ns, data, publish_ns, seq)
                 st = self._stats
                 st.messages += 1
@@ -139,22 +138,27 @@ class Recorder:
         except Exception:  # a recorder must survive anything a sample brings
             log.exception("could not record a sample on %s", key)
 
-    def _register(self, key: str, encoding: str, kind: str, raw: bool, type_name: str, presence: bool) -> int:
+    def _register(self, route: _Route, raw: bool) -> int:
+        """Register the MCAP channel (and schema) of a route on first use; called under the lock."""
+        key, encoding = route.key, route.encoding
+        kind = "put" if route.put else "delete"
+        msgpack_channel = route.has_header and not raw
         schema_id = 0
-        if not raw and kind == "put" and not presence:
-            schema_name = codec.parse_encoding(encoding)[1]
-            if "/" not in schema_name:
-                schema_name = type_name
+        if msgpack_channel:
             schema_id = self._schemas.get(encoding, -1)
             if schema_id < 0:
-                schema_id = self._writer.register_schema(schema_name, SCHEMA_ENCODING, _schema_bytes(encoding))
+                schema_id = self._writer.register_schema(route.schema_name, SCHEMA_ENCODING, _schema_bytes(encoding))
                 self._schemas[encoding] = schema_id
-        message_encoding = MSGPACK if (not raw and kind == "put" and not presence) else ""
         metadata = {"zenoh_encoding": encoding, "kind": kind, "raw": "true" if raw else "false"}
-        if presence:
+        if route.presence:
             metadata["presence"] = "true"
-        channel = self._writer.register_channel(key, message_encoding, schema_id, metadata)
-        self._channels[(key, encoding, kind, raw)] = channel
+        channel = self._writer.register_channel(key, MSGPACK if msgpack_channel else "", schema_id, metadata)
+        if raw:
+            route.raw_channel = channel
+            log.warning("%s: payload with encoding %r is not a msgpack message; recorded raw "
+                        "(further ones on this key are only counted)", key, encoding)
+        else:
+            route.channel = channel
         self._stats.channels += 1
         return channel
 
@@ -192,20 +196,36 @@ class Recorder:
         return self.stats()
 
 
-def _header(data: bytes, encoding: str, log_ns: int) -> tuple[int, int, bool, str]:
-    """(publish_ns, seq, raw, type name) of a payload; raw when it is not a msgpack message map."""
-    media, type_name, version = codec.parse_encoding(encoding)
-    if media != codec.MEDIA_TYPE:
-        return log_ns, 0, True, ""
+class _Route:
+    """What the recorder knows of one (key, encoding, kind): parsed once, channels registered on first use."""
+
+    __slots__ = ("key", "encoding", "put", "presence", "has_header", "foreign", "schema_name", "channel",
+                 "raw_channel")
+
+    def __init__(self, key: str, encoding: str, put: bool) -> None:
+        self.key = key
+        self.encoding = encoding
+        self.put = put
+        self.presence = keys.parse_alive(key) is not None
+        media, name, version = codec.parse_encoding(encoding)
+        self.has_header = put and not self.presence and media == codec.MEDIA_TYPE
+        self.foreign = put and not self.presence and media != codec.MEDIA_TYPE  # not msgpack: recorded raw
+        self.schema_name = f"{name}/{version}"
+        self.channel = -1
+        self.raw_channel = -1
+
+
+def _header(data: bytes, log_ns: int) -> tuple[int, int, bool]:
+    """(publish_ns, seq, raw) of a msgpack payload; raw when it is not a msgpack message map."""
     try:
         body = msgpack.unpackb(data, raw=False, strict_map_key=False)
     except Exception:
-        return log_ns, 0, True, ""
+        return log_ns, 0, True
     if not isinstance(body, dict):
-        return log_ns, 0, True, ""
+        return log_ns, 0, True
     stamp, seq = body.get(codec.STAMP_FIELD), body.get(codec.SEQ_FIELD)
     publish = stamp if isinstance(stamp, int) and stamp > 0 else log_ns
-    return publish, seq if isinstance(seq, int) and seq >= 0 else 0, False, f"{type_name}/{version}"
+    return publish, seq if isinstance(seq, int) and seq >= 0 else 0, False
 
 
 def _schema_bytes(encoding: str) -> bytes:
