@@ -7,7 +7,7 @@ from collections.abc import Callable
 from stations.agentspeak.errors import AslEvalError, UnknownAgent
 from stations.agentspeak.plans import ADD_ACH, TRIGGER_KIND, Fail
 from stations.agentspeak.query import all_solutions, to_query
-from stations.agentspeak.terms import (PlanTerm, Struct, Term, Var, atom, to_print_str, to_str)
+from stations.agentspeak.terms import PlanTerm, Struct, Term, Var, atom, is_ground, to_print_str, to_str
 from stations.agentspeak.transport import PERFORMATIVES, Message
 from stations.agentspeak.unify import resolve, undo, unify
 
@@ -306,3 +306,95 @@ def ia_succeed_goal(ag, it, s, trail, args):
 def ia_fail_goal(ag, it, s, trail, args):
     ag.fail_goal(_goal_arg(args, s))
     return True
+
+
+# -- more of Jason's standard library: type tests, list helpers, .abolish ----------------------
+
+def _type_test(pred):
+    def ia(ag, it, s, trail, args):
+        return pred(resolve(args[0], s))
+    return ia
+
+
+INTERNAL_ACTIONS[".ground"] = _type_test(is_ground)
+INTERNAL_ACTIONS[".atom"] = _type_test(lambda t: type(t) is Struct and not t.args and not t.annots and not t.neg)
+INTERNAL_ACTIONS[".number"] = _type_test(lambda t: type(t) in (int, float))
+INTERNAL_ACTIONS[".string"] = _type_test(lambda t: type(t) is str)
+INTERNAL_ACTIONS[".list"] = _type_test(lambda t: type(t) is tuple)
+INTERNAL_ACTIONS[".structure"] = _type_test(lambda t: type(t) is Struct or type(t) is tuple)
+INTERNAL_ACTIONS[".literal"] = _type_test(lambda t: type(t) is Struct)
+
+
+@internal(".abolish")
+def ia_abolish(ag, it, s, trail, args):
+    """Remove every belief that unifies with the argument (all sources), with -b events."""
+    from stations.agentspeak.plans import DEL_BEL
+    pat = resolve(args[0], s)
+    if type(pat) is not Struct:
+        return False
+    for b in list(ag.bb.candidates(pat.key)):
+        if unify(pat, b, {}, None):
+            removed = ag.bb.remove_exact(b, None)
+            if removed is not None:
+                ag._bel_event(DEL_BEL, removed)
+    return True
+
+
+def _list_arg(args, i, s):
+    x = resolve(args[i], s)
+    if type(x) is not tuple:
+        raise AslEvalError(f"{to_str(x)} is not a list")
+    return x
+
+
+@internal(".min")
+def ia_min(ag, it, s, trail, args):
+    from stations.agentspeak.query import _cmp_key
+    lst = _list_arg(args, 0, s)
+    return bool(lst) and unify(args[1], min(lst, key=_cmp_key), s, trail)
+
+
+@internal(".max")
+def ia_max(ag, it, s, trail, args):
+    from stations.agentspeak.query import _cmp_key
+    lst = _list_arg(args, 0, s)
+    return bool(lst) and unify(args[1], max(lst, key=_cmp_key), s, trail)
+
+
+@internal(".reverse")
+def ia_reverse(ag, it, s, trail, args):
+    x = resolve(args[0], s)
+    if type(x) is str:
+        return unify(args[1], x[::-1], s, trail)
+    return unify(args[1], tuple(reversed(_list_arg(args, 0, s))), s, trail)
+
+
+@internal(".delete")
+def ia_delete(ag, it, s, trail, args):
+    """``.delete(X, L, R)``: R is L without the elements that unify with X."""
+    x = resolve(args[0], s)
+    lst = _list_arg(args, 1, s)
+    keep = tuple(e for e in lst if not unify(x, e, {}, None))
+    return unify(args[2], keep, s, trail)
+
+
+@internal(".union")
+def ia_union(ag, it, s, trail, args):
+    a, b = _list_arg(args, 0, s), _list_arg(args, 1, s)
+    out = list(dict.fromkeys(a + b))
+    from stations.agentspeak.query import _cmp_key
+    return unify(args[2], tuple(sorted(out, key=_cmp_key)), s, trail)
+
+
+@internal(".intersection")
+def ia_intersection(ag, it, s, trail, args):
+    a, b = _list_arg(args, 0, s), _list_arg(args, 1, s)
+    from stations.agentspeak.query import _cmp_key
+    return unify(args[2], tuple(sorted(dict.fromkeys(e for e in a if e in b), key=_cmp_key)), s, trail)
+
+
+@internal(".difference")
+def ia_difference(ag, it, s, trail, args):
+    a, b = _list_arg(args, 0, s), _list_arg(args, 1, s)
+    from stations.agentspeak.query import _cmp_key
+    return unify(args[2], tuple(sorted(dict.fromkeys(e for e in a if e not in b), key=_cmp_key)), s, trail)
