@@ -19,6 +19,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from bus import codec, keys  # noqa: E402
+from bus.config import BusOptions  # noqa: E402
+from bus.presence import wait_for_roles  # noqa: E402
+from bus.session import open_session  # noqa: E402
 from bus.logfile import info, iter_records  # noqa: E402
 from geobdi.supervise import ProcessGroup, free_port, geobdi_command, wait_for_port  # noqa: E402
 
@@ -115,7 +118,8 @@ def replay_timing(tmp: Path) -> dict:
         flags = _router(g)
         g.start("sink", [sys.executable, "-m", "bus.probe", "sink", "--connect", flags[1], "--cell", "sim",
                          "--keys", "cell/sim/**", "--count", str(n), "--timeout", "60", "--out", str(recv)])
-        time.sleep(1.0)
+        with open_session(BusOptions(cell="sim", connect=(flags[1],))) as s:
+            wait_for_roles(s, "sim", [("sink", "sink")], timeout_s=30)
         g.start("replay", geobdi_command("replay", str(src), "--connect", flags[1], "--cell", "sim"))
         g.get("replay").proc.wait(60)
         g.get("sink").proc.wait(60)

@@ -59,3 +59,14 @@ def probe_argv(*args: str) -> list[str]:
 def _env() -> dict[str, str]:
     import os
     return {**os.environ, "PYTHONPATH": str(ROOT)}
+
+
+def announce_subscribed(sub_session, pub_session, cell: str, name: str, timeout_s: float = 10.0):
+    """Declare a presence token from the subscribing session (after its subscribers) and wait until the
+    publishing session sees it: from then on the router routes the publisher's samples to those
+    subscribers. Returns the token (undeclare it, or let the session close)."""
+    from bus.presence import declare_presence, wait_for_roles
+
+    token = declare_presence(sub_session, cell, "sink", name)
+    wait_for_roles(pub_session, cell, [("sink", name)], timeout_s)
+    return token

@@ -13,6 +13,7 @@ from bus.config import BusOptions, add_config_arguments, build_config, options_f
 from bus.errors import BusConfigError
 from bus.messages import Probe
 from bus.session import Bus, open_session
+from tests.conftest import announce_subscribed
 
 
 def _get(conf, key: str):
@@ -72,7 +73,7 @@ def test_peers_exchange_through_a_router(router) -> None:
     got: list[int] = []
     with open_session(opts) as a, open_session(opts) as b:
         sub = b.declare_subscriber("cell/peer/probe/**", lambda s: got.append(len(s.payload.to_bytes())))
-        time.sleep(0.5)
+        announce_subscribed(b, a, "peer", "b")
         bus = Bus(a, "peer")
         for n in range(20):
             bus.put("cell/peer/probe/x", Probe(n))

@@ -95,7 +95,7 @@ def test_undecodable_payload_is_counted_recorded_raw_and_survived(procs, router,
         bus = Bus(s, "test")
         for n in range(1, 11):
             bus.put(keys.probe("test", "after"), Probe(n))
-        time.sleep(0.5)
+        time.sleep(0.5)  # samples in flight reach the recorder before it is told to stop
         bus.close()
     assert procs.stop("recorder") == 0
     err = procs.output("recorder")

@@ -14,6 +14,7 @@ from bus.config import BusOptions
 from bus.messages import Probe
 from bus.replay import Replayer, ReplayOptions
 from bus.session import open_session
+from tests.conftest import announce_subscribed
 
 T0 = 1_700_000_000_000_000_000
 
@@ -74,7 +75,7 @@ def test_max_speed_filter_and_recell_with_delete(router, tmp_path: Path) -> None
     pub_s, sub_s = _sessions(router)
     with pub_s, sub_s:
         col = _Collector(sub_s, "cell/out/**")
-        time.sleep(0.3)
+        announce_subscribed(sub_s, pub_s, "out", "collector")
         started = time.monotonic()
         stats = Replayer(pub_s, src, ReplayOptions(max_speed=True, key_exprs=("cell/rec/probe/a",),
                                                    cell="out")).run()
@@ -92,7 +93,7 @@ def test_start_offset_skips_the_beginning(router, tmp_path: Path) -> None:
     pub_s, sub_s = _sessions(router)
     with pub_s, sub_s:
         col = _Collector(sub_s, "cell/off/probe/b")
-        time.sleep(0.3)
+        announce_subscribed(sub_s, pub_s, "off", "collector")
         Replayer(pub_s, src, ReplayOptions(speed=4.0, start_offset_s=0.5, key_exprs=("cell/rec/probe/b",),
                                            cell="off")).run()
         got = col.wait(50)
@@ -105,7 +106,7 @@ def test_loop_repeats_until_stopped(router, tmp_path: Path) -> None:
     pub_s, sub_s = _sessions(router)
     with pub_s, sub_s:
         col = _Collector(sub_s, "cell/lp/probe/a")
-        time.sleep(0.3)
+        announce_subscribed(sub_s, pub_s, "lp", "collector")
         stop = threading.Event()
         rep = Replayer(pub_s, src, ReplayOptions(max_speed=True, loop=True, key_exprs=("cell/rec/probe/a",),
                                                  cell="lp"))

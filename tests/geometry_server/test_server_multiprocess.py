@@ -15,7 +15,7 @@ from bus.presence import PresenceWatch
 from bus.session import Bus, open_session
 from geometry_server.client import GeometryClient, GeometryUnavailable
 from geobdi.supervise import geobdi_command
-from tests.conftest import run_geobdi
+from tests.conftest import announce_subscribed, run_geobdi
 
 CELL = "geo"
 
@@ -60,7 +60,8 @@ def test_bad_payloads_get_error_replies_and_audit_holds_everything(procs, router
                 audits.append(env.message)
 
         sub = s.declare_subscriber(keys.geometry_audit(CELL), on_audit)
-        time.sleep(0.3)
+        with open_session(BusOptions(cell=CELL, connect=(router.endpoint,))) as watcher:
+            announce_subscribed(s, watcher, CELL, "audit")
         # not msgpack at all
         replies = list(s.get(keys.geometry_int(CELL), payload=b"\xc1 junk",
                              encoding=zenoh.Encoding("application/msgpack;GeometryRequest/1"), timeout=10))
