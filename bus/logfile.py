@@ -13,10 +13,11 @@ import zenoh
 from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import NonSeekingReader, make_reader
 from mcap.records import Channel, Message, Schema
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType
 
 from bus import codec
 from bus.errors import BusError
+from bus.mcapwriter import FastWriter
 
 log = logging.getLogger(__name__)
 
@@ -173,7 +174,7 @@ def recover(path: Path, out: Path) -> RecoverResult:
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
     with open(path, "rb") as src, open(out, "wb") as dst:
-        writer = Writer(dst, compression=CompressionType.ZSTD)
+        writer = FastWriter(dst, compression=CompressionType.ZSTD)
         writer.start(profile="geobdi", library="geobdi log recover")
         try:
             for schema, channel, msg in NonSeekingReader(src).iter_messages(log_time_order=False):
@@ -185,7 +186,8 @@ def recover(path: Path, out: Path) -> RecoverResult:
                         sid = schema_ids[schema.id]
                     channel_ids[channel.id] = writer.register_channel(channel.topic, channel.message_encoding,
                                                                       sid, dict(channel.metadata))
-                writer.add_message(channel_ids[channel.id], msg.log_time, msg.data, msg.publish_time, msg.sequence)
+                writer.append_message(channel_ids[channel.id], msg.log_time, msg.data, msg.publish_time,
+                                      msg.sequence)
                 count += 1
         except EndOfFile:
             complete = False

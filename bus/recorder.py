@@ -20,10 +20,11 @@ from typing import BinaryIO
 
 import msgpack
 import zenoh
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType
 
 from bus import codec, keys
 from bus.errors import BusConfigError
+from bus.mcapwriter import FastWriter
 from bus.presence import declare_presence
 
 log = logging.getLogger(__name__)
@@ -69,7 +70,7 @@ class Recorder:
         self._routes: dict[tuple[str, str, bool], _Route] = {}
         self._schemas: dict[str, int] = {}
         self._stream: BinaryIO | None = None
-        self._writer: Writer | None = None
+        self._writer: FastWriter | None = None
         self._subs: list[zenoh.Subscriber] = []
         self._token: zenoh.LivelinessToken | None = None
         self._stop = threading.Event()
@@ -85,7 +86,7 @@ class Recorder:
         """Open the file, subscribe, start the flusher, then declare presence (the readiness signal)."""
         self._out.parent.mkdir(parents=True, exist_ok=True)
         self._stream = open(self._out, "wb")
-        self._writer = Writer(self._stream, chunk_size=self._options.chunk_size_bytes,
+        self._writer = FastWriter(self._stream, chunk_size=self._options.chunk_size_bytes,
                               compression=CompressionType.ZSTD)
         self._writer.start(profile=PROFILE, library="geobdi recorder")
         exprs = self._options.key_exprs or (keys.everything(self._cell),)
@@ -128,7 +129,7 @@ class Recorder:
                 channel = route.raw_channel if raw else route.channel
                 if channel < 0:
                     channel = self._register(route, raw)
-                self._writer.add_message(channel, log_ns, data, publish_ns, seq)
+                self._writer.append_message(channel, log_ns, data, publish_ns, seq)
                 st = self._stats
                 st.messages += 1
                 st.bytes += len(data)
