@@ -211,3 +211,41 @@ def test_status_lists_live_processes_within_a_second(procs, router, tmp_path: Pa
     assert res.returncode == 0, res.stderr
     assert {"role": "recorder", "name": "recorder"} in json.loads(res.stdout)
     assert time.monotonic() - start < 3.0  # includes starting Python; the query itself waits <= 0.8 s
+
+
+def test_recorder_killed_while_traffic_flows_loses_at_most_one_flush_period(procs, router, tmp_path: Path) -> None:
+    out = tmp_path / "midrun.mcap"
+    flush_s = 0.5
+    procs.start("recorder", geobdi_command("record", "--out", str(out), "--flush-period", str(flush_s),
+                                           *router.flags()))
+    procs.start("pub", probe_argv("pub", *router.flags(), "--name", "m", "--count", "6000", "--rate", "1000",
+                                  "--wait-for", "recorder"))
+    _wait_present(router, "test", [("probe", "m")])
+    time.sleep(2.0)  # traffic is flowing; kill in the middle of it
+    kill_ns = time.time_ns()
+    procs.get("recorder").proc.send_signal(signal.SIGKILL)
+    procs.get("recorder").proc.wait(5)
+    saved = tmp_path / "saved.mcap"
+    res = run_geobdi("log", "recover", str(out), "-o", str(saved))
+    assert res.returncode == 0, res.stderr
+    with open(saved, "rb") as f:
+        got = [(m.sequence, m.publish_time) for _, c, m in make_reader(f).iter_messages()
+               if c.topic == "cell/test/probe/m"]
+    seqs = [s for s, _ in got]
+    assert seqs == list(range(1, len(seqs) + 1))  # a gap-free prefix of what was published
+    newest_s = (kill_ns - max(t for _, t in got)) / 1e9
+    assert newest_s < flush_s + 0.3, f"lost the last {newest_s:.2f} s (flush period {flush_s} s)"
+
+
+def test_record_keys_filter(procs, router, tmp_path: Path) -> None:
+    out = tmp_path / "filtered.mcap"
+    procs.start("recorder", geobdi_command("record", "--out", str(out), "--keys", "cell/test/probe/a",
+                                           *router.flags()))
+    _wait_present(router, "test", [("recorder", "recorder")])
+    for name in ("a", "b"):
+        procs.start(name, probe_argv("pub", *router.flags(), "--name", name, "--count", "50", "--rate", "1000"))
+    for name in ("a", "b"):
+        assert procs.get(name).proc.wait(30) == 0
+    assert procs.stop("recorder") == 0
+    res = run_geobdi("log", "info", str(out), "--json")
+    assert json.loads(res.stdout)["channels"] == {"cell/test/probe/a": 50}
