@@ -87,7 +87,7 @@ class Recorder:
         self._out.parent.mkdir(parents=True, exist_ok=True)
         self._stream = open(self._out, "wb")
         self._writer = FastWriter(self._stream, chunk_size=self._options.chunk_size_bytes,
-                              compression=CompressionType.ZSTD)
+                                  compression=CompressionType.ZSTD)
         self._writer.start(profile=PROFILE, library="geobdi recorder")
         exprs = self._options.key_exprs or (keys.everything(self._cell),)
         for expr in exprs:
@@ -226,7 +226,8 @@ def _header(data: bytes, log_ns: int) -> tuple[int, int, bool]:
         return log_ns, 0, True
     stamp, seq = body.get(codec.STAMP_FIELD), body.get(codec.SEQ_FIELD)
     publish = stamp if isinstance(stamp, int) and stamp > 0 else log_ns
-    return publish, seq if isinstance(seq, int) and seq >= 0 else 0, False
+    # MCAP's sequence field is 32 bits; the sender's counter wraps there (after ~12 h at 100k msgs/s).
+    return publish, seq & 0xFFFFFFFF if isinstance(seq, int) and seq >= 0 else 0, False
 
 
 def _schema_bytes(encoding: str) -> bytes:
