@@ -225,7 +225,7 @@ def _header(data: bytes, log_ns: int) -> tuple[int, int, bool]:
     if not isinstance(body, dict):
         return log_ns, 0, True
     stamp, seq = body.get(codec.STAMP_FIELD), body.get(codec.SEQ_FIELD)
-    publish = stamp if isinstance(stamp, int) and stamp > 0 else log_ns
+    publish = stamp if isinstance(stamp, int) and 0 < stamp < 1 << 64 else log_ns
     # MCAP's sequence field is 32 bits; the sender's counter wraps there (after ~12 h at 100k msgs/s).
     return publish, seq & 0xFFFFFFFF if isinstance(seq, int) and seq >= 0 else 0, False
 
