@@ -8,6 +8,7 @@ import logging
 import sys
 from collections.abc import Sequence
 
+from geobdi import __version__
 from geobdi.errors import GeobdiError
 
 # name -> (module, one-line help). Each module has add_arguments(parser) and run(args) -> int,
@@ -29,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The full parser with every subcommand whose module is present."""
     parser = argparse.ArgumentParser(prog="geobdi", description="BDI station agents for a robotic cell, with geometric reasoning over Zenoh.")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv: debug)")
+    parser.add_argument("--version", action="version", version=f"geobdi {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, help_text) in COMMANDS.items():
         try:
