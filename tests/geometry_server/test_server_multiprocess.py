@@ -128,3 +128,38 @@ def test_server_without_a_router_becomes_the_router(procs, monkeypatch) -> None:
     assert res.returncode == 0, res.stderr + procs.output("geometry")
     assert json.loads(res.stdout)["ok"] is True
     assert "this process is the router" in procs.output("geometry")
+
+
+def test_act_streams_joint_states_at_20_hz_or_more(procs, router) -> None:
+    procs.start("geometry", geobdi_command("geometry", *router.flags(CELL), "--speed-factor", "1"))
+    with open_session(BusOptions(cell=CELL, connect=(router.endpoint,))) as s:
+        watch = PresenceWatch(s, CELL).setup()
+        watch.wait_for([("geometry", "server")], timeout_s=60)
+        watch.shutdown()
+        states: list[tuple[int, dict]] = []
+        lock = threading.Lock()
+
+        def on_world(sample: zenoh.Sample) -> None:
+            env = codec.decode(str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding))
+            with lock:
+                states.append((time.monotonic_ns(), env.message.joints))
+
+        sub = s.declare_subscriber(keys.geometry_world(CELL), on_world)
+        with open_session(BusOptions(cell=CELL, connect=(router.endpoint,))) as watcher:
+            announce_subscribed(s, watcher, CELL, "world")
+        bus = Bus(s, CELL)
+        reply = GeometryClient(bus).ask(GeometryRequest("act", "canMovGr", ("k1", "gr5", "curr", "pc")))
+        assert reply.ok, reply.reason or reply.error
+        duration_s = reply.plan["times"][-1]
+        assert duration_s > 0.2
+        time.sleep(0.2)
+        sub.undeclare()
+        bus.close()
+    with lock:
+        moving = [(t, j) for t, j in states if "k1" in j]
+    assert len(moving) >= 2
+    span_s = (moving[-1][0] - moving[0][0]) / 1e9
+    rate_hz = (len(moving) - 1) / span_s
+    assert rate_hz >= 20, f"{len(moving)} joint states over {span_s:.2f} s"
+    final = moving[-1][1]["k1"]
+    assert max(abs(a - b) for a, b in zip(final, reply.plan["waypoints"][-1])) < 1e-6
