@@ -169,11 +169,14 @@ class ReasoningSettings:
 
 @dataclass(frozen=True, slots=True)
 class MotionSettings:
-    """exec() in simulated time: callback rate, swept-volume margin, tool lock distance."""
+    """exec() in simulated time: callback rate, swept-volume margin, tool lock distance, attach distance."""
 
     publish_hz: float = 25.0
     swept_margin_m: float = 0.02
     lock_distance_m: float = 0.40
+    """attach to a flange or into a rack slot: the tool must be this close to its mount point / seat (the lock-in motion)."""
+    attach_distance_m: float = 0.05
+    """attach to any other body (grip, put on a fixture or part): at most this gap between the two shapes."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import copy
 import logging
+import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -13,7 +15,7 @@ from geometry_server.config import PlannerSettings
 from geometry_server.facts import literal, substitute
 from geometry_server.motion import SweptVolume
 from geometry_server.planner import PlannerOptions, PlanResult, Trajectory, interpolate_path, plan_motion, time_parameterise
-from geometry_server.smp import IkCache, SmpGoal, Task, smp_goals
+from geometry_server.smp import IkCache, QueryError, SmpGoal, Task, smp_goals
 from geometry_server.world import World
 
 __all__ = ["IntResult", "GoalCheck", "Interface", "EXACT", "BOUNDED"]
@@ -24,6 +26,11 @@ EXACT = "exact"
 """obsAll annotation: every goal pose of SMP collides with the obstacle."""
 BOUNDED = "bounded"
 """obsAll annotation: no plan with the obstacle present within the budget, one without it."""
+
+# OMPL takes its seeds from one process-wide generator that plan_motion re-seeds: two plans at once in
+# two threads would interleave seeds. Plans are short (ms); serialising them keeps every answer a
+# function of its request and world only (the world lock is not held meanwhile, see service.py).
+_PLAN_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,7 +73,8 @@ class IntResult:
 
 
 class Interface:
-    """The intermediate layer. Callers hold world.lock for a whole evaluate() (it reads the shared scene)."""
+    """The intermediate layer. evaluate() reads the world it is bound to without locking: callers either hold
+    world.lock for the whole call or (the service) bind it to a private snapshot with `bound()`."""
 
     def __init__(
         self,
@@ -95,6 +103,25 @@ class Interface:
         )
         self.reservations = reservations
         self.ik_cache = IkCache()
+
+    def bound(
+        self,
+        world: World,
+        *,
+        rng: np.random.Generator,
+        seed: int,
+        reservations: Sequence[SweptVolume],
+    ) -> Interface:
+        """The same layer (options, IK cache) over another world (a snapshot), with its own random generator
+        and OMPL seed and a fixed list of reservations: one per request, so answers do not depend on history."""
+        other = copy.copy(self)
+        other.world = world
+        other.rng = rng
+        other.options = replace(self.options, seed=seed)
+        other.obs_options = replace(self.obs_options, seed=seed)
+        res = list(reservations)
+        other.reservations = lambda: res
+        return other
 
     # ---- validity with an obstacle "removed" ---------------------------------------------------------
     def validity(self, arm: str, ignore: frozenset[str] = frozenset()) -> Callable[[np.ndarray], bool]:
@@ -152,7 +179,8 @@ class Interface:
 
     def _plan(self, task: Task, goals: Sequence[np.ndarray], ignore: frozenset[str], options: PlannerOptions) -> PlanResult:
         arm = self.world.arms[task.arm]
-        return plan_motion(self.validity(task.arm, ignore), self.world.arm_q(task.arm), list(goals), arm.lower, arm.upper, options)
+        with _PLAN_LOCK:
+            return plan_motion(self.validity(task.arm, ignore), self.world.arm_q(task.arm), list(goals), arm.lower, arm.upper, options)
 
     # ---- INT --------------------------------------------------------------------------------------
     def evaluate(self, task: Task) -> IntResult:
@@ -185,6 +213,9 @@ class Interface:
         q0 = w.arm_q(task.arm)
         smp = smp_goals(w, task, self.rng, self.ik_cache)
         details.update(ik_ms=smp.ik_ms, goal_poses=smp.poses, goals=len(smp.goals), unreachable_poses=smp.unreachable)
+        if smp.poses == 0:
+            # Not a geometric fact: the config gives SMP nothing to aim at (unreachable would be false).
+            raise QueryError(f"{task.pred.name} declares no goals for {task.target} ({_describe_target(w, task)})")
         if not smp.goals:
             return done(False, [literal("unreachable", task.pred.name, *task.obs_args)],
                         f"no IK solution for any of the {smp.poses} goal pose(s) of {task}")
@@ -279,3 +310,14 @@ class Interface:
         if not facts and not parts:
             parts.append("no plan found")
         return "; ".join(parts)
+
+
+def _describe_target(world: World, task: Task) -> str:
+    body = world.main_body(task.target)
+    what = f"class {body.cls}" + (f", type {body.type_name}" if body.type_name else "")
+    if task.gripper is not None and any(g.frame == "tcp" for g in task.pred.goals):
+        gr = world.main_body(task.gripper)
+        spec = world.config.catalog.types.get(gr.type_name or "")
+        if spec is None or spec.tcp_pose is None:
+            what += f"; gripper {task.gripper} has no tcp pose"
+    return what

@@ -208,7 +208,7 @@ def run_motion(
         t_sim = min(duration, (clock.now_s() - start) * speed_factor)
         q = trajectory.at(trajectory.times_s[0] + t_sim)
         with world.lock:
-            world.set_arm_q(arm, q)
+            world.set_arm_q(arm, q, in_reservation=True)
             state = world_state(world, (clock.now_s() - epoch) * speed_factor) if on_world is not None else None
         if on_world is not None and state is not None:
             try:

@@ -4,17 +4,25 @@ Requests are plain maps (msgpack-able); see docs/geometry.md for every kind and 
 request never raises: it gets `{"ok": False, "error": "<what is wrong>"}`. Only a bug raises.
 
 Concurrency: `handle` may be called from many threads at once. Everything that reads or changes the
-shared world (scene, pinocchio Data, RNG) runs under `world.lock`; a query about arm R first takes R's
-own lock, so INT/act of one arm wait while that arm moves, while the other arm plans and moves freely.
-Motion safety between arms is the swept-volume reservation of geometry_server.motion.
+shared world (scene, pinocchio Data) runs under `world.lock`, held only briefly: INT and coll run on a
+private snapshot (World.clone) without it, so a motion in flight publishes at its rate, and act re-checks
+the plan against the world and the reservations in force under the lock when it reserves. A query about
+arm R first takes R's own lock, so INT/act of one arm wait while that arm moves, while the other arm plans
+and moves freely; a world change takes the locks of the arms it concerns (the carrier of a changed body,
+an arm whose act goes to it). Motion safety between arms is the swept-volume reservation of
+geometry_server.motion. Every request draws its random numbers from a generator seeded by the request
+itself (request_seed), so answers do not depend on what was asked before.
 """
 
 from __future__ import annotations
 
+import hashlib
 import logging
+import math
+import re
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +37,8 @@ from geometry_server.interface import Interface, IntResult
 from geometry_server.motion import Clock, RealClock, SweptVolume, arm_geometry, run_motion, world_state
 from geometry_server.shapes import Shape
 from geometry_server.smp import QueryError, parse_task
-from geometry_server.world import World, WorldError
+from geometry_server.planner import interpolate_path
+from geometry_server.world import World, WorldError, shape_gap_m
 
 __all__ = ["GeometryService", "KINDS"]
 
@@ -56,14 +65,16 @@ class GeometryService:
             raise GeobdiError(f"speed_factor must be > 0, got {speed_factor}")
         self.world = world
         self.config: CellConfig = world.config
-        self.rng = np.random.default_rng(seed)
+        self.seed = int(seed)
         self.speed_factor = speed_factor
         self.clock: Clock = clock if clock is not None else RealClock()
         self.on_world = on_world
         self._reservations: dict[str, SweptVolume] = {}
+        self._targets: dict[str, frozenset[str]] = {}  # arm -> bodies of the target of its act in progress
         self._changed = threading.Condition(world.lock)  # a reservation ended / the world changed
         self._arm_locks = {a: threading.Lock() for a in world.arms}
-        self.interface = Interface(world, self.config.planner, self.rng, reservations=lambda: list(self._reservations.values()))
+        self.interface = Interface(world, self.config.planner, np.random.default_rng(seed),
+                                   reservations=lambda: list(self._reservations.values()))
         self._epoch_s = self.clock.now_s()
         self._at: dict[str, str | None] = {a: self._named_pose(a) for a in world.arms}
         self.motions = 0
@@ -89,7 +100,7 @@ class GeometryService:
         try:
             req = _normalise(request)
             kind = req.get("kind")
-            if kind not in KINDS:
+            if not isinstance(kind, str) or kind not in KINDS:
                 raise QueryError(f"unknown request kind {kind!r} (known: {', '.join(KINDS)})")
             reply = getattr(self, f"_do_{kind}")(req)
         except (GeobdiError, ValueError, TypeError, KeyError) as exc:
@@ -109,71 +120,145 @@ class GeometryService:
         reply["error"] = ""
         return reply
 
+    # ---- determinism ----------------------------------------------------------------------------------
+    def request_seed(self, kind: str, pred: str, args: Sequence[str]) -> int:
+        """The seed of one request: a function of (service seed, planner seed, kind, pred, args) only, so the
+        same request in the same world gets the same answer whatever was asked before. INT and act share it
+        (kind "int"), so act executes the plan INT returned."""
+        text = repr((self.seed, self.config.planner.seed, kind, pred, tuple(args)))
+        return int.from_bytes(hashlib.blake2b(text.encode(), digest_size=8).digest(), "little") % 2_147_483_000
+
     # ---- INT and act ------------------------------------------------------------------------------
-    def _task(self, req: dict):
+    def _task(self, req: dict, world: World | None = None):
         pred = req.get("pred")
         if not isinstance(pred, str) or not pred:
             raise QueryError("missing 'pred' (the geometric predicate, e.g. canMov)")
-        return parse_task(self.world, pred, _args(req))
+        return parse_task(self.world if world is None else world, pred, _args(req))
+
+    def _evaluate(self, req: dict) -> tuple[IntResult, World, list[SweptVolume]]:
+        """INT on a private snapshot of the world, without holding the world lock (so motions in flight keep
+        publishing at their rate). The caller holds the arm's lock."""
+        with self.world.lock:
+            snap = self.world.clone()
+            reservations = list(self._reservations.values())
+        task = self._task(req, snap)
+        seed = self.request_seed("int", task.pred.name, task.args)
+        iface = self.interface.bound(snap, rng=np.random.default_rng(seed), seed=seed, reservations=reservations)
+        return iface.evaluate(task), snap, reservations
 
     def _do_int(self, req: dict) -> dict:
         with self.world.lock:
             task = self._task(req)  # validate before waiting on the arm
-        with self._arm_locks[task.arm], self.world.lock:
-            result = self.interface.evaluate(self._task(req))
+        with self._arm_locks[task.arm]:
+            result, _, _ = self._evaluate(req)
         return _int_reply(result)
+
+    def _target_bodies(self, task) -> frozenset[str]:
+        t = task.target
+        return frozenset() if t in self.config.arms[task.arm].poses_rad else frozenset(self.world.bodies_of(t))
+
+    def _target_pose(self, world: World, task) -> np.ndarray | None:
+        t = task.target
+        return None if t in self.config.arms[task.arm].poses_rad else world.object_pose(t)
+
+    def _still_valid(self, task, result: IntResult, snap: World, seen: list[SweptVolume]) -> bool:
+        """Under world.lock: does the plan found on `snap` hold in the world as it is now, with every
+        reservation now in force? (The atomicity of INT + reserve.)"""
+        w, arm = self.world, task.arm
+        if not np.allclose(w.arm_q(arm), snap.arm_q(arm), atol=1e-12):
+            return False
+        before, now = self._target_pose(snap, task), self._target_pose(w, task)
+        if (before is None) != (now is None) or (before is not None and not np.allclose(before, now, atol=1e-9)):
+            return False  # the target moved: the goals are stale
+        fine = self.interface.options.resolution_rad / self.interface.options.verify_factor
+        states = interpolate_path(result.path, fine)
+        if w.layout_version != snap.layout_version:
+            valid = self.interface.bound(w, rng=np.random.default_rng(0), seed=0,
+                                         reservations=list(self._reservations.values())).validity(arm)
+            return all(valid(q) for q in states)
+        # Only arms following reserved motions moved since the snapshot; the plan avoids those reservations.
+        # Reservations made since then were not checked against this plan: check them now.
+        new = [sv for a, sv in self._reservations.items() if a != arm and all(sv is not o for o in seen)]
+        return not any(sv.hits_arm(w, arm, q) for sv in new for q in states)
 
     def _do_act(self, req: dict) -> dict:
         """INT, then exec SOL and post(): one atomic step for the arm (paper §4). Replies after the motion."""
         with self.world.lock:
             task = self._task(req)
+        wait_s = _number(req, "wait_s", _WAIT_TIMEOUT_S, minimum=0.0)
+        wait = _flag(req, "wait", True)
+        arm = task.arm
         waited = 0.0
-        with self._arm_locks[task.arm]:
-            deadline = time.monotonic() + float(req.get("wait_s", _WAIT_TIMEOUT_S))
-            while True:
-                with self.world.lock:
-                    result = self.interface.evaluate(self._task(req))
-                    moving = [o for o in _obstacles(result) if o in self._reservations]
+        with self._arm_locks[arm]:
+            with self.world.lock:
+                # From here on, world changes to the target wait for this act (see _change).
+                self._targets[arm] = self._target_bodies(task)
+            try:
+                deadline = time.monotonic() + wait_s
+                while True:
+                    result, snap, seen = self._evaluate(req)
                     if result.ok:
                         assert result.trajectory is not None
-                        sv = SweptVolume(self.world, task.arm, result.trajectory, self.config.motion.swept_margin_m)
-                        self._reservations[task.arm] = sv
-                        break
-                    if not moving or not req.get("wait", True) or time.monotonic() >= deadline:
+                        # Depends only on the arm and what it carries, which cannot change while we hold its lock.
+                        sv = SweptVolume(snap, arm, result.trajectory, self.config.motion.swept_margin_m)
+                        with self.world.lock:
+                            if self._still_valid(task, result, snap, seen):
+                                self._reservations[arm] = sv
+                                target_pose = self._target_pose(self.world, task)
+                                break
+                        if time.monotonic() >= deadline:
+                            raise WorldError(f"the world kept changing under {arm}'s plan for {wait_s:.1f} s")
+                        continue  # the world changed under the plan: ask again
+                    moving = [o for o in _obstacles(result) if any(sv.arm == o for sv in seen)]
+                    if not moving or not wait or time.monotonic() >= deadline:
                         reply = _int_reply(result)
                         reply["waited_s"] = waited
                         return reply
                     # Blocked only by a motion in flight: wait for it to end, then ask again.
                     t_wait = time.monotonic()
-                    while any(o in self._reservations for o in moving) and time.monotonic() < deadline:
-                        self._changed.wait(timeout=0.5)
+                    with self.world.lock:
+                        while any(o in self._reservations for o in moving) and time.monotonic() < deadline:
+                            self._changed.wait(timeout=0.5)
                     waited += time.monotonic() - t_wait
-            try:
-                record = run_motion(self.world, task.arm, result.trajectory, clock=self.clock,
-                                    speed_factor=self.speed_factor, publish_hz=self.config.motion.publish_hz,
-                                    on_world=self.on_world, epoch_s=self._epoch_s)
+                try:
+                    record = run_motion(self.world, arm, result.trajectory, clock=self.clock,
+                                        speed_factor=self.speed_factor, publish_hz=self.config.motion.publish_hz,
+                                        on_world=self.on_world, epoch_s=self._epoch_s)
+                finally:
+                    with self.world.lock:
+                        self.world.set_arm_q(arm, result.trajectory.waypoints[-1], in_reservation=True)
+                        del self._reservations[arm]
+                        self._changed.notify_all()
+                with self.world.lock:
+                    post, note = self._post(task, target_pose)
+                    self.motions += 1
             finally:
                 with self.world.lock:
-                    self.world.set_arm_q(task.arm, result.trajectory.waypoints[-1])
-                    del self._reservations[task.arm]
+                    self._targets.pop(arm, None)
                     self._changed.notify_all()
-            with self.world.lock:
-                post = self._post(task.arm, task.target)
-                self.motions += 1
         reply = _int_reply(result)
         reply["facts"] = post + reply["facts"]
+        if note:
+            reply["reason"] = f"{note}; {reply['reason']}" if reply["reason"] else note
         reply.update(waited_s=waited, duration_s=record.duration_s, wall_s=record.wall_s, ticks=record.ticks,
                      swept_boxes=sv.boxes)
         return reply
 
-    def _post(self, arm: str, target: str) -> list[str]:
-        """post() after exec: the new pose as symbols (at(R, X)) and what stopped holding."""
+    def _post(self, task, target_pose: np.ndarray | None) -> tuple[list[str], str]:
+        """post() after exec: the new pose as symbols (at(R, X)) and what stopped holding. at(R, X) is posted
+        only if X is still where it was planned to (else the arm is at no named place)."""
+        arm, target = task.arm, task.target
         prev = self._at.get(arm)
+        now = self._target_pose(self.world, task)
+        if target_pose is not None and (now is None or not np.allclose(now, target_pose, atol=1e-6)):
+            self._at[arm] = None
+            facts = [literal("at", arm, prev, negated=True)] if prev is not None else []
+            return facts, f"{target} moved during the motion: {arm} is not at it"
         self._at[arm] = target
         facts = [literal("at", arm, target)]
         if prev is not None and prev != target:
             facts.append(literal("at", arm, prev, negated=True))
-        return facts
+        return facts, ""
 
     def _named_pose(self, arm: str) -> str | None:
         q = self.world.arm_q(arm)
@@ -186,7 +271,7 @@ class GeometryService:
     def _do_facts(self, req: dict) -> dict:
         pred = req.get("pred")
         args = _args(req)
-        if pred not in FACT_PREDICATES:
+        if not isinstance(pred, str) or pred not in FACT_PREDICATES:
             raise QueryError(f"unknown fact predicate {pred!r} (known: att/0..2, vol/1, coll/2, near/0..2)")
         with self.world.lock:
             w = self.world
@@ -196,10 +281,10 @@ class GeometryService:
             if pred == "att":
                 if len(args) > 2:
                     raise QueryError(f"att takes 0, 1 or 2 arguments, got {len(args)}")
-                pairs = ab.att_pairs(w, args[0] if args else None)
                 if len(args) == 2:
-                    holds = (args[0], args[1]) in pairs
+                    holds = ab.att_holds(w, args[0], args[1])
                     return {"ok": holds, "facts": [literal("att", *args, negated=not holds)]}
+                pairs = ab.att_pairs(w, args[0] if args else None)
                 return {"ok": True, "facts": [literal("att", a, b) for a, b in pairs]}
             if pred == "vol":
                 if len(args) != 1:
@@ -216,18 +301,29 @@ class GeometryService:
                 return {"ok": True, "facts": [literal("near", a, b) for a, b in pairs]}
             if len(args) != 2 or args[0] == args[1]:
                 raise QueryError(f"coll takes 2 different objects, got {args}")
-            ans = ab.coll(w, args[0], args[1], self.rng, samples=req.get("samples"))
-            return {"ok": ans.status is ab.CollStatus.TRUE, "facts": ans.facts(), "status": str(ans.status),
-                    "witness": ans.witness, "touching": list(ans.touching) if ans.touching else None,
-                    "proof": ans.proof, "samples": ans.samples,
-                    "reason": ans.proof if ans.status is not ab.CollStatus.TRUE else f"{ans.touching[0]} touches {ans.touching[1]}"}
+            samples = _count(req, "samples", None)
+            snap = w.clone()  # sampling can take a while: not under the lock
+        rng = np.random.default_rng(self.request_seed("facts", "coll", args))
+        ans = ab.coll(snap, args[0], args[1], rng, samples=samples)
+        return {"ok": ans.status is ab.CollStatus.TRUE, "facts": ans.facts(), "status": str(ans.status),
+                "witness": ans.witness, "touching": list(ans.touching) if ans.touching else None,
+                "proof": ans.proof, "samples": ans.samples,
+                "reason": ans.proof if ans.status is not ab.CollStatus.TRUE else f"{ans.touching[0]} touches {ans.touching[1]}"}
 
     # ---- world changes ------------------------------------------------------------------------------
-    def _body_name(self, ref: Any, field: str) -> str:
-        if not isinstance(ref, str) or not ref:
-            raise QueryError(f"{field!r} must name an object")
+    def _body_name(self, ref: Any, field: str, *, arm_ok: bool = False) -> str:
+        """The body a request field names (a symbol or a body name); an arm only where `arm_ok`. Caller holds world.lock."""
         w = self.world
-        if ref in w.bodies or ref in w.arms:
+        if not isinstance(ref, str) or not ref:
+            raise QueryError(f"{field!r} must name an object (a symbol or a body name), got {ref!r}")
+        if ref in w.arms:
+            if arm_ok:
+                return ref
+            raise QueryError(f"{field!r} must name a movable body; {ref!r} is an arm")
+        arm = ref.split("/", 1)[0]
+        if arm in w.arms and ref not in w.bodies:
+            raise QueryError(f"{field!r} must name a movable body; {ref!r} is a link of {arm}")
+        if ref in w.bodies:
             return ref
         bodies = w.bodies_of(ref)
         if not bodies:
@@ -237,32 +333,59 @@ class GeometryService:
     def _sym(self, body: str) -> str:
         return body if body in self.world.arms else (self.world.bodies[body].symbol or body)
 
-    def _arm_lock_for(self, body: str) -> threading.Lock | None:
-        arm = body if body in self.world.arms else self.world.carrier_arm(body) if body in self.world.bodies else None
-        return self._arm_locks.get(arm) if arm else None
+    def _concerned(self, names: Sequence[str]) -> set[str]:
+        """The arms a change of these bodies concerns (caller holds world.lock): an arm named, the arm that
+        carries one of them, and an arm whose act in progress goes to one of them."""
+        w = self.world
+        out: set[str] = set()
+        for n in names:
+            if n in w.arms:
+                out.add(n)
+            elif n in w.bodies:
+                carrier = w.carrier_arm(n)
+                if carrier is not None:
+                    out.add(carrier)
+        out.update(a for a, bodies in self._targets.items() if any(n in bodies for n in names))
+        return out
+
+    def _change(self, names: Callable[[], Sequence[str]], fn: Callable[[], dict]) -> dict:
+        """Run a world change holding the locks of every arm it concerns, so no moving arm's carried
+        geometry or target changes under it. Which arms is decided under world.lock; their locks are taken
+        (in one global order, without world.lock: act takes an arm lock, then world.lock); then, under
+        world.lock again, re-checked — a concurrent attach or act may have changed it — and retried if so."""
+        deadline = time.monotonic() + _WAIT_TIMEOUT_S
+        while True:
+            with self.world.lock:
+                arms = self._concerned(names())
+            locks = [self._arm_locks[a] for a in sorted(arms)]
+            taken: list[threading.Lock] = []
+            try:
+                for lk in locks:
+                    if not lk.acquire(timeout=max(0.0, deadline - time.monotonic())):
+                        raise WorldError(f"waited {_WAIT_TIMEOUT_S:.0f} s for {', '.join(sorted(arms))} to stop moving")
+                    taken.append(lk)
+                with self.world.lock:
+                    if self._concerned(names()) <= arms:
+                        return fn()
+            finally:
+                for lk in reversed(taken):
+                    lk.release()
+            if time.monotonic() >= deadline:
+                raise WorldError("the world kept changing under the request")
 
     def _do_attach(self, req: dict) -> dict:
-        child = self._body_name(req.get("child"), "child")
-        parent = self._body_name(req.get("parent"), "parent")
-        locks = [lk for lk in {self._arm_lock_for(child), self._arm_lock_for(parent)} if lk is not None]
-        return self._with_locks(locks, lambda: self._reparent(child, parent))
+        with self.world.lock:
+            child = self._body_name(req.get("child"), "child")
+            parent = self._body_name(req.get("parent"), "parent", arm_ok=True)
+        return self._change(lambda: [*self.world.subtree(child), parent], lambda: self._reparent(child, parent))
 
     def _do_detach(self, req: dict) -> dict:
-        child = self._body_name(req.get("child"), "child")
         to = req.get("to")
-        parent = self._body_name(to, "to") if to else None
-        locks = [lk for lk in {self._arm_lock_for(child), self._arm_lock_for(parent) if parent else None} if lk is not None]
-        return self._with_locks(locks, lambda: self._reparent(child, parent))
-
-    def _with_locks(self, locks: list[threading.Lock], fn: Callable[[], dict]) -> dict:
-        locks = sorted(locks, key=id)  # one global order: no deadlock between two attach requests
-        for lk in locks:
-            lk.acquire()
-        try:
-            return fn()
-        finally:
-            for lk in reversed(locks):
-                lk.release()
+        with self.world.lock:
+            child = self._body_name(req.get("child"), "child")
+            parent = self._body_name(to, "to", arm_ok=True) if to is not None else None
+        return self._change(lambda: [*self.world.subtree(child), *([parent] if parent else [])],
+                            lambda: self._reparent(child, parent))
 
     def _reparent(self, child: str, parent: str | None) -> dict:
         with self.world.lock:
@@ -294,15 +417,15 @@ class GeometryService:
 
     def _apply_clear(self, apply: Callable[[], None], revert: Callable[[], None], bodies: Callable[[], list[str]]) -> None:
         """Change the world, unless a body would land in the swept volume of a motion in flight: then undo,
-        wait for that motion to end and try again (caller holds the world lock)."""
+        wait for that motion to end and try again (caller holds the world lock). Every reservation counts:
+        the callers hold the lock of any arm that carries a changed body, so that arm is not moving."""
         w = self.world
         deadline = time.monotonic() + _WAIT_TIMEOUT_S
         while True:
             apply()
             names = bodies()
             posed = [(n, w.bodies[n].shape, w.pose_of(n)) for n in names]
-            carrier = w.carrier_arm(names[0]) if names else None
-            hit = [a for a, sv in self._reservations.items() if a != carrier and sv.hits(posed)]
+            hit = [a for a, sv in self._reservations.items() if sv.hits(posed)]
             if not hit:
                 return
             revert()
@@ -315,8 +438,12 @@ class GeometryService:
         cat = self.config.catalog
         type_name = req.get("type")
         epc = req.get("epc")
+        if type_name is not None and not isinstance(type_name, str):
+            raise QueryError(f"'type' must be a catalog type name, got {type_name!r}")
+        if epc is not None and not isinstance(epc, str):
+            raise QueryError(f"'epc' must be an EPC string, got {epc!r}")
         if type_name is None and epc is not None:
-            spec = cat.type_of_epc(str(epc))
+            spec = cat.type_of_epc(epc)
             if spec is None:
                 raise QueryError(f"EPC {epc!r} is not in the catalog {cat.path}")
             type_name = spec.name
@@ -324,85 +451,125 @@ class GeometryService:
         if type_name is not None and spec is None:
             raise QueryError(f"unknown type {type_name!r} (known: {', '.join(sorted(cat.types))})")
         if "shape" in req:
-            size = req.get("size")
-            if not isinstance(size, (list, tuple)):
-                raise QueryError("'size' must be a list of numbers for the shape")
-            shape = Shape(str(req["shape"]), tuple(float(s) for s in size))
+            kind = req["shape"]
+            if kind not in ("box", "cylinder", "sphere"):
+                raise QueryError(f"'shape' must be box, cylinder or sphere, got {kind!r}")
+            size = _numbers(req, "size", None, positive=True)
+            shape = Shape(kind, tuple(size))
         elif spec is not None:
             shape = spec.shape
         else:
             raise QueryError("add_body needs a 'type', an 'epc' or a 'shape' with 'size'")
-        cls = str(req.get("class", spec.cls if spec else "obstacle"))
+        cls = _identifier(req, "class", spec.cls if spec else "obstacle")
+        symbol_req = _identifier(req, "symbol", None)
+        name_req = _name(req, "name")
+        movable = _flag(req, "movable", True)
+        pose = None
+        if "pose" in req:
+            pose = pose_from_list(_numbers(req, "pose", 6, what="x, y, z (m), roll, pitch, yaw (deg)"))
         with self.world.lock:
-            if epc is not None:
-                # One tag is one physical object: a second sighting must not make a second body.
-                holder = next((b for b in w.bodies.values() if b.epc == str(epc)), None)
-                if holder is not None:
-                    raise QueryError(f"EPC {epc!r} is already {holder.symbol or holder.name}")
-            symbol = req.get("symbol") or (w.next_symbol("gr") if cls == "gripper" else req.get("name"))
-            name = str(req.get("name") or symbol)
-            if not name:
-                raise QueryError("add_body needs a 'name' or a 'symbol'")
             parent = None
-            pose = None
             if "slot" in req:
                 slot = req["slot"]
+                if isinstance(slot, bool) or not isinstance(slot, (int, str)):
+                    raise QueryError(f"'slot' must be a slot number or a slot symbol, got {slot!r}")
                 parent = f"rack/slot{slot}" if isinstance(slot, int) else self._body_name(slot, "slot")
                 if parent not in w.bodies or w.bodies[parent].cls != "slot":
                     raise QueryError(f"no rack slot {slot!r}")
             elif "parent" in req:
-                parent = self._body_name(req["parent"], "parent")
-            if "pose" in req:
-                p = req["pose"]
-                if not isinstance(p, (list, tuple)) or len(p) != 6:
-                    raise QueryError("'pose' must be 6 numbers: x, y, z (m), roll, pitch, yaw (deg)")
-                pose = pose_from_list([float(v) for v in p])
-            def apply() -> None:
+                parent = self._body_name(req["parent"], "parent", arm_ok=True)
+
+        def change() -> dict:
+            if epc is not None:
+                # One tag is one physical object: a second sighting must not make a second body.
+                holder = next((b for b in w.bodies.values() if b.epc == epc), None)
+                if holder is not None:
+                    raise QueryError(f"EPC {epc!r} is already {holder.symbol or holder.name}")
+            symbol = symbol_req or (w.next_symbol("gr") if cls == "gripper" else name_req)
+            name = name_req or symbol
+            if not name:
+                raise QueryError("add_body needs a 'name' or a 'symbol'")
+
+            def apply() -> None:  # World.add_body checks everything before it changes anything
                 w.add_body(name, shape, cls=cls, symbol=symbol, parent=parent, pose=pose, type_name=type_name,
-                           epc=str(epc) if epc else None, movable=bool(req.get("movable", True)))
+                           epc=epc, movable=movable)
 
             self._apply_clear(apply, lambda: w.remove_body(name), lambda: [name])
             facts = [literal(cls, symbol)] if symbol else []
-            if symbol and parent is not None and w.bodies[parent].cls == "slot":
-                facts.append(literal("inToolRack", symbol))
-                facts.append(literal("att", self._sym(parent), symbol))
+            if symbol and parent is not None:
+                if parent in w.bodies and w.bodies[parent].cls == "slot":
+                    facts.append(literal("inToolRack", symbol))
+                psym = self._sym(parent) if parent in w.arms else w.bodies[parent].symbol
+                if psym:
+                    facts.append(literal("att", psym, symbol))
             if symbol:
                 facts.extend(literal("near", a, b) for a, b in ab.near_pairs(w, symbol))
             self._publish()
             return {"ok": True, "facts": facts, "name": name, "symbol": symbol}
 
+        return self._change(lambda: [parent] if parent else [], change)
+
     def _do_move_body(self, req: dict) -> dict:
-        body = self._body_name(req.get("body"), "body")
-        p = req.get("pose")
-        if not isinstance(p, (list, tuple)) or len(p) != 6:
-            raise QueryError("'pose' must be 6 numbers: x, y, z (m), roll, pitch, yaw (deg)")
+        """Put a free body elsewhere (the transfer system moving pc). A body that still touches its parent
+        there (within attach_distance_m) stays attached; otherwise it is released (~att, ~inToolRack)."""
+        target = pose_from_list(_numbers(req, "pose", 6, what="x, y, z (m), roll, pitch, yaw (deg)"))
         with self.world.lock:
-            if self.world.carrier_arm(body) is not None:
-                raise QueryError(f"{body} is carried by {self.world.carrier_arm(body)}; move the arm instead")
+            body = self._body_name(req.get("body"), "body")
+
+        def change() -> dict:
             w = self.world
-            before = w.pose_of(body)
-            target = pose_from_list([float(v) for v in p])
-            self._apply_clear(lambda: w.set_body_pose(body, target), lambda: w.set_body_pose(body, before),
-                              lambda: w.subtree(body))
+            carrier = w.carrier_arm(body)
+            if carrier is not None:
+                raise QueryError(f"{body} is carried by {carrier}; move the arm instead")
+            b = w.bodies[body]
+            if not b.movable:
+                raise WorldError(f"{body} is static")
+            before, old, old_rel = w.pose_of(body), b.parent, b.rel_pose.copy()
+            keep = old is not None and shape_gap_m(b.shape, target, w.bodies[old].shape, w.pose_of(old)) \
+                <= self.config.motion.attach_distance_m
+
+            def apply() -> None:
+                if old is not None and not keep:
+                    w.detach(body)
+                w.set_body_pose(body, target)
+
+            def revert() -> None:
+                if old is None:
+                    w.set_body_pose(body, before)
+                else:
+                    w._set_parent(body, old, old_rel, None)
+
+            self._apply_clear(apply, revert, lambda: w.subtree(body))
+            facts = []
+            moved = {w.bodies[n].symbol for n in w.subtree(body)} - {None}
+            for a, at in self._at.items():
+                if at in moved:  # the arm stayed where the body was
+                    self._at[a] = None
+                    facts.append(literal("at", a, at, negated=True))
+            if old is not None and not keep and b.symbol and w.bodies[old].symbol:
+                facts.append(literal("att", w.bodies[old].symbol, b.symbol, negated=True))
+                if w.bodies[old].cls == "slot":
+                    facts.append(literal("inToolRack", b.symbol, negated=True))
             self._publish()
-        return {"ok": True, "facts": []}
+            return {"ok": True, "facts": facts}
+
+        return self._change(lambda: self.world.subtree(body), change)
 
     def _do_set_q(self, req: dict) -> dict:
         """Simulation/test facility: put an arm at a joint vector (rad) or a named pose, no motion."""
         arm = req.get("arm")
-        if arm not in self.world.arms:
+        if not isinstance(arm, str) or arm not in self.world.arms:
             raise QueryError(f"'arm' must be one of {', '.join(self.world.arms)}, got {arm!r}")
         q = req.get("q")
-        with self._arm_locks[arm], self.world.lock:
-            if isinstance(q, str):
-                poses = self.config.arms[arm].poses_rad
-                if q not in poses:
-                    raise QueryError(f"unknown pose {q!r} of {arm} (known: {', '.join(poses)})")
-                qv = poses[q]
-            else:
-                if not isinstance(q, (list, tuple)) or len(q) != 6:
-                    raise QueryError("'q' must be 6 joint angles (rad) or a pose name")
-                qv = np.array([float(x) for x in q])
+        if isinstance(q, str):
+            poses = self.config.arms[arm].poses_rad
+            if q not in poses:
+                raise QueryError(f"unknown pose {q!r} of {arm} (known: {', '.join(poses)})")
+            qv = np.array(poses[q], dtype=float)
+        else:
+            qv = np.array(_numbers(req, "q", 6, what="joint angles (rad) or a pose name"))
+
+        def change() -> dict:
             a = self.world.arms[arm]
             if not a.within_limits(qv):
                 raise QueryError(f"q is outside {arm}'s joint limits")
@@ -416,6 +583,8 @@ class GeometryService:
             return {"ok": True, "facts": [], "valid": valid,
                     "colliding": [] if valid else [list(p) for p in self.world.scene.colliding_pairs(arm, qv)]}
 
+        return self._change(lambda: [arm, *self.world.carried_by(arm)], change)
+
     def _do_world(self, req: dict) -> dict:
         with self.world.lock:
             snap = self.world.snapshot()
@@ -427,7 +596,9 @@ class GeometryService:
         """The declared geometric predicates with their Φ⊤/Φ⊥ (for generating the §4 encapsulation)."""
         preds = [{"name": p.name, "params": list(p.params), "phi_true": list(p.phi_true), "phi_false": list(p.phi_false)}
                  for p in self.config.predicates.values()]
-        return {"ok": True, "facts": [], "predicates": preds, "symbols": list(self.world.symbols())}
+        with self.world.lock:
+            symbols = list(self.world.symbols())
+        return {"ok": True, "facts": [], "predicates": preds, "symbols": symbols}
 
     def _publish(self) -> None:
         if self.on_world is not None:
@@ -442,11 +613,75 @@ class GeometryService:
             return dict(self._reservations)
 
 
+# ---- request fields: one small validator each, saying what and where -------------------------------------
+_IDENT = re.compile(r"[a-z][A-Za-z0-9_]*")
+_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_./-]*")
+
+
+def _number(req: dict, field: str, default: float, *, minimum: float | None = None) -> float:
+    v = req.get(field, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise QueryError(f"{field!r} must be a finite number, got {v!r}")
+    if minimum is not None and v < minimum:
+        raise QueryError(f"{field!r} must be at least {minimum:g}, got {v!r}")
+    return float(v)
+
+
+def _count(req: dict, field: str, default: int | None) -> int | None:
+    v = req.get(field, default)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise QueryError(f"{field!r} must be a whole number >= 0, got {v!r}")
+    return v
+
+
+def _flag(req: dict, field: str, default: bool) -> bool:
+    v = req.get(field, default)
+    if not isinstance(v, bool):
+        raise QueryError(f"{field!r} must be true or false, got {v!r}")
+    return v
+
+
+def _numbers(req: dict, field: str, n: int | None, *, positive: bool = False, what: str = "") -> list[float]:
+    v = req.get(field)
+    count = f"{n} numbers" if n is not None else "a list of numbers"
+    desc = f"{count}: {what}" if what else count
+    if not isinstance(v, (list, tuple)) or (n is not None and len(v) != n) or not v:
+        raise QueryError(f"{field!r} must be {desc}, got {v!r}")
+    for i, x in enumerate(v):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            raise QueryError(f"{field!r}[{i}] must be a finite number, got {x!r}")
+        if positive and not x > 0:
+            raise QueryError(f"{field!r}[{i}] must be > 0, got {x!r}")
+    return [float(x) for x in v]
+
+
+def _identifier(req: dict, field: str, default: str | None) -> str | None:
+    v = req.get(field, default)
+    if v is None or (v == "" and field == "symbol"):
+        return None
+    if not isinstance(v, str) or not _IDENT.fullmatch(v):
+        raise QueryError(f"{field!r} must be a constant: a lowercase letter, then letters, digits or '_', got {v!r}")
+    return v
+
+
+def _name(req: dict, field: str) -> str | None:
+    v = req.get(field)
+    if v is None or v == "":
+        return None
+    if not isinstance(v, str) or not _NAME.fullmatch(v):
+        raise QueryError(f"{field!r} must be a body name (letters, digits, '_', '.', '/', '-'), got {v!r}")
+    return v
+
+
 def _normalise(request: Any) -> dict:
     if not isinstance(request, dict):
         raise QueryError(f"a request is a map with a 'kind', got {type(request).__name__}")
     req = dict(request)
     params = req.pop("params", None)
+    if params is not None and not isinstance(params, dict):
+        raise QueryError(f"'params' must be a map of extra request fields, got {params!r}")
     if isinstance(params, dict):  # the bus message carries extra fields under params
         for k, v in params.items():
             req.setdefault(k, v)

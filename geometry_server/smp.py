@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -120,7 +121,13 @@ def parse_task(world: World, pred_name: str, args: Sequence[str]) -> Task:
             continue
         if value not in world.symbols():
             raise QueryError(f"unknown object {value!r} in {pred.name} argument {i + 1}")
-    return Task(pred, tuple(args), arm, target, gripper, held)
+    task = Task(pred, tuple(args), arm, target, gripper, held)
+    if not is_pose and not _matching_goals(world, task):
+        body = world.main_body(target)
+        # A false `unreachable` would claim a geometric fact; the config simply has no goal for this target.
+        raise QueryError(f"{pred.name} declares no goals for {target} (class {body.cls}"
+                         + (f", type {body.type_name})" if body.type_name else ")"))
+    return task
 
 
 def _matching_goals(world: World, task: Task) -> list[GoalSpec]:
@@ -171,27 +178,34 @@ def _to_tool0(world: World, task: Task, g: GoalSpec, pose: np.ndarray) -> np.nda
 
 
 class IkCache:
-    """IK solutions per (arm, goal pose): they depend on neither obstacles nor the seed's branch much, and
-    SMP goals repeat (the same tool in the same slot), so INT does not pay IK again. Bounded, FIFO."""
+    """IK solutions per (arm, goal pose, seed pose): SMP goals repeat (the same tool in the same slot asked from
+    the same pose), so INT does not pay IK again. The seed (the arm's current pose) is part of the key because
+    IK results depend on it: a cached answer is exactly what a fresh search would return. Bounded, FIFO,
+    thread-safe."""
 
     def __init__(self, max_entries: int = 4096) -> None:
         self._d: dict[tuple, list[np.ndarray]] = {}
         self._max = max_entries
+        self._lock = threading.Lock()
 
     @staticmethod
-    def key(arm: str, pose: np.ndarray) -> tuple:
-        return (arm, *np.round(pose[:3, :].ravel(), 6).tolist())
+    def key(arm: str, pose: np.ndarray, seed: np.ndarray | None = None) -> tuple:
+        s = () if seed is None else tuple(np.round(np.asarray(seed, dtype=float), 9).tolist())
+        return (arm, *np.round(pose[:3, :].ravel(), 6).tolist(), *s)
 
-    def get(self, arm: str, pose: np.ndarray) -> list[np.ndarray] | None:
-        return self._d.get(self.key(arm, pose))
+    def get(self, arm: str, pose: np.ndarray, seed: np.ndarray | None = None) -> list[np.ndarray] | None:
+        with self._lock:
+            return self._d.get(self.key(arm, pose, seed))
 
-    def put(self, arm: str, pose: np.ndarray, sols: list[np.ndarray]) -> None:
-        if len(self._d) >= self._max:
-            self._d.pop(next(iter(self._d)))
-        self._d[self.key(arm, pose)] = sols
+    def put(self, arm: str, pose: np.ndarray, sols: list[np.ndarray], seed: np.ndarray | None = None) -> None:
+        with self._lock:
+            if len(self._d) >= self._max:
+                self._d.pop(next(iter(self._d)))
+            self._d[self.key(arm, pose, seed)] = sols
 
     def clear(self) -> None:
-        self._d.clear()
+        with self._lock:
+            self._d.clear()
 
 
 def smp_goals(world: World, task: Task, rng: np.random.Generator, cache: IkCache | None = None) -> SmpResult:
@@ -210,11 +224,11 @@ def smp_goals(world: World, task: Task, rng: np.random.Generator, cache: IkCache
     goals: list[SmpGoal] = []
     unreachable = 0
     for pose, label in poses:
-        sols = cache.get(task.arm, pose) if cache is not None else None
+        sols = cache.get(task.arm, pose, q0) if cache is not None else None
         if sols is None:
             sols = arm.ik_solutions(pose, q0, rng, max_solutions=r.ik_solutions_per_goal, options=options)
             if cache is not None:
-                cache.put(task.arm, pose, sols)
+                cache.put(task.arm, pose, sols, q0)
         if not sols:
             unreachable += 1
         for i, q in enumerate(sols):

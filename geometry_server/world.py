@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import threading
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 
 import numpy as np
@@ -17,7 +17,7 @@ from geometry_server.robots import Arm, ArmSpec, load_arm
 from geometry_server.shapes import Shape
 from geometry_server.transforms import from_xyz_rpy, invert, relative
 
-__all__ = ["World", "BodyState", "WorldError", "ObjectKind", "anchor_pose", "half_height_m"]
+__all__ = ["World", "BodyState", "WorldError", "ObjectKind", "anchor_pose", "half_height_m", "shape_gap_m"]
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +62,23 @@ def half_height_m(shape: Shape) -> float:
     return shape.size[0]
 
 
+def shape_gap_m(a: Shape, pose_a: np.ndarray, b: Shape, pose_b: np.ndarray) -> float:
+    """The distance between two posed shapes (negative when they overlap)."""
+    import coal
+
+    def geom(s: Shape) -> coal.CollisionGeometry:
+        if s.kind == "box":
+            return coal.Box(*s.size)
+        if s.kind == "cylinder":
+            return coal.Cylinder(*s.size)
+        return coal.Sphere(s.size[0])
+
+    def tf(p: np.ndarray) -> coal.Transform3s:
+        return coal.Transform3s(np.ascontiguousarray(p[:3, :3]), np.ascontiguousarray(p[:3, 3]))
+
+    return float(coal.distance(geom(a), tf(pose_a), geom(b), tf(pose_b), coal.DistanceRequest(), coal.DistanceResult()))
+
+
 def anchor_pose(pose: np.ndarray, shape: Shape, anchor: str) -> np.ndarray:
     """The anchor frame of a body for SMP goals: "top" = centre of its top face, axes of the world (z up)."""
     if anchor == "center":
@@ -97,6 +114,7 @@ class World:
         self.bodies: dict[str, BodyState] = {}
         self._q: dict[str, np.ndarray] = {}
         self.version = 0  # bumped on every change; lets callers know their view is stale
+        self.layout_version = 0  # bumped on every change but an arm following its reserved motion
 
     # ---- building ---------------------------------------------------------------------------------
     @classmethod
@@ -134,6 +152,16 @@ class World:
             self._sync(b.name)
         else:
             self._set_parent(b.name, b.parent, b.pose, type_spec)
+
+    def clone(self) -> World:
+        """A private copy to plan and reason on without the lock (caller holds `lock` while cloning): its own
+        scene (CollisionScene.clone, ~0.5 ms), pinocchio Data and body states; config and arm models shared."""
+        other = World(self.config, {n: a.copy() for n, a in self.arms.items()}, self.scene.clone())
+        other.bodies = {n: replace(b, rel_pose=b.rel_pose.copy()) for n, b in self.bodies.items()}
+        other._q = {a: q.copy() for a, q in self._q.items()}
+        other.version = self.version
+        other.layout_version = self.layout_version
+        return other
 
     # ---- the symbol map (paper §5: a surjection from bodies onto constants) -------------------------
     def symbol_of(self, body: str) -> str | None:
@@ -182,14 +210,19 @@ class World:
     def arm_q(self, arm: str) -> np.ndarray:
         return self._q[arm].copy()
 
-    def set_arm_q(self, arm: str, q: np.ndarray) -> None:
-        """Move an arm; the bodies it carries follow (the scene moves its attached bodies itself)."""
+    def set_arm_q(self, arm: str, q: np.ndarray, *, in_reservation: bool = False) -> None:
+        """Move an arm; the bodies it carries follow (the scene moves its attached bodies itself).
+
+        `in_reservation`: the arm follows a motion whose swept volume is reserved (motion.run_motion), so
+        plans made meanwhile, which avoid that reservation, stay valid: layout_version is not bumped."""
         if arm not in self.arms:
             raise self.unknown(arm)
         q = np.asarray(q, dtype=float)
         self._q[arm] = q.copy()
         self.scene.set_arm_q(arm, q)
         self.version += 1
+        if not in_reservation:
+            self.layout_version += 1
 
     def pose_of(self, body: str) -> np.ndarray:
         """World pose of a body (or an arm link at the arm's current q)."""
@@ -244,7 +277,9 @@ class World:
         """Make `child` rigidly attached to `parent` (an arm = its flange, or a body).
 
         A gripper attached to an arm is locked at its catalog mount pose; a gripper put into a rack slot
-        sits on the slot's seat; anything else keeps its current world pose.
+        sits on the slot's seat; anything else keeps its current world pose. Nothing is teleported: the
+        flange's mount point or the slot's seat must be within `motion.lock_distance_m` of the child
+        (the lock-in motion), any other parent within `motion.attach_distance_m` (shape to shape).
         """
         if child not in self.bodies:
             raise WorldError(f"unknown body {child!r}")
@@ -256,6 +291,8 @@ class World:
         if parent == child or (parent in self.bodies and child in self._ancestors(parent)):
             raise WorldError(f"attaching {child} to {parent} would make a cycle")
         type_spec = self.config.catalog.types.get(b.type_name) if b.type_name else None
+        if parent not in self.arms:
+            self._check_reach(child, parent)
         if parent in self.arms:
             held = self.tool_of(parent)
             if held is not None and held != child:
@@ -281,6 +318,32 @@ class World:
         if self.bodies[child].parent is None:
             raise WorldError(f"{child} is not attached to anything")
         self._set_parent(child, None, None, None)
+
+    def attach_gap_m(self, child: str, parent: str, child_pose: np.ndarray | None = None) -> tuple[float, float, str]:
+        """How far `child` (at `child_pose`, default its pose now) is from where attaching to `parent` puts it:
+        (distance m, the allowed distance m, what was measured). A slot: its seat; a body: shape to shape."""
+        pose = self.pose_of(child) if child_pose is None else child_pose
+        b = self.bodies[child]
+        if parent in self.arms:
+            spec = self.config.catalog.types.get(b.type_name) if b.type_name else None
+            mount = self.arms[parent].tool_pose(self._q[parent]) @ (spec.mount_pose if spec and spec.mount_pose is not None else np.eye(4))
+            return float(np.linalg.norm(mount[:3, 3] - pose[:3, 3])), self.config.motion.lock_distance_m, f"{parent}'s flange"
+        p = self.bodies[parent]
+        if p.cls == "slot":
+            seat = self.pose_of(parent) @ self._seat_pose(parent, b.shape)
+            return float(np.linalg.norm(seat[:3, 3] - pose[:3, 3])), self.config.motion.lock_distance_m, f"the seat of {p.symbol or parent}"
+        gap = shape_gap_m(b.shape, pose, p.shape, self.pose_of(parent))
+        return max(0.0, gap), self.config.motion.attach_distance_m, p.symbol or parent
+
+    def _check_reach(self, child: str, parent: str) -> None:
+        p = self.bodies[parent]
+        if p.cls == "slot":
+            occupant = self.slot_occupant(parent)
+            if occupant is not None and occupant != child:
+                raise WorldError(f"slot {p.symbol or parent} already holds {occupant}")
+        dist, limit, what = self.attach_gap_m(child, parent)
+        if dist > limit:
+            raise WorldError(f"{child} is {dist:.3f} m from {what} (at most {limit} m to attach): bring it there first")
 
     def _ancestors(self, body: str) -> list[str]:
         out = []
@@ -312,6 +375,7 @@ class World:
         for n in self.subtree(child):
             self._sync(n)
         self.version += 1
+        self.layout_version += 1
 
     def _seat_pose(self, slot: str, shape: Shape) -> np.ndarray:
         s = self.bodies[slot]
@@ -355,6 +419,7 @@ class World:
         for n in self.subtree(body):
             self._sync(n)
         self.version += 1
+        self.layout_version += 1
 
     # ---- adding and removing bodies at run time --------------------------------------------------
     def add_body(
@@ -371,8 +436,13 @@ class World:
         movable: bool = True,
         volume_m3: float | None = None,
     ) -> BodyState:
-        """A new body (e.g. a tool found by RFID in a slot): placed on a slot's seat, relative to a parent, or in the world."""
-        if name in self.bodies or name.split("/", 1)[0] in self.arms:
+        """A new body (e.g. a tool found by RFID in a slot): placed on a slot's seat, relative to a parent, or in the world.
+
+        Everything is checked before the world changes: a refused add_body leaves no trace.
+        """
+        if name.split("/", 1)[0] in self.arms:
+            raise WorldError(f"body name {name!r} is reserved for the links of {name.split('/', 1)[0]}")
+        if name in self.bodies:
             raise WorldError(f"body {name!r} exists already")
         if symbol is not None and (symbol in self.arms or any(b.symbol == symbol for b in self.bodies.values())):
             raise WorldError(f"symbol {symbol!r} is taken")
@@ -382,20 +452,39 @@ class World:
             raise WorldError(f"unknown body or arm {parent!r}")
         if parent is None and pose is None:
             raise WorldError(f"{name}: needs a slot/parent or a pose")
-        if parent is not None and self.bodies.get(parent) is not None and self.bodies[parent].cls == "slot" and pose is None:
+        if pose is not None and not np.all(np.isfinite(pose)):
+            raise WorldError(f"{name}: the pose is not finite")
+        type_spec = self.config.catalog.types.get(type_name) if type_name else None
+        if parent in self.arms:
+            held = self.tool_of(parent)
+            if held is not None:
+                raise WorldError(f"{parent} already holds {held}")
+            if type_spec is None or type_spec.mount_pose is None:
+                raise WorldError(f"{name} is not a tool (no mount pose), it cannot be locked on a flange")
+            if pose is not None:
+                raise WorldError(f"{name}: a tool on {parent}'s flange sits at its type's mount pose; give no 'pose'")
+        elif parent is not None and self.bodies[parent].cls == "slot":
             occupant = self.children(parent)
             if occupant:
                 raise WorldError(f"slot {self.bodies[parent].symbol or parent} already holds {occupant[0]}")
         state = BodyState(name, shape, cls, movable, symbol, type_name, epc, volume_m3, None,
                           np.eye(4) if pose is None else np.asarray(pose, dtype=float))
         self.bodies[name] = state
-        self.scene.add_body(name, shape, state.rel_pose if parent is None else np.eye(4))
-        if parent is not None:
-            type_spec = self.config.catalog.types.get(type_name) if type_name else None
-            self._set_parent(name, parent, pose, type_spec)
-        else:
-            self._sync(name)
+        try:
+            self.scene.add_body(name, shape, state.rel_pose if parent is None else np.eye(4))
+        except Exception:
+            del self.bodies[name]
+            raise
+        try:
+            if parent is not None:
+                self._set_parent(name, parent, pose, type_spec)
+            else:
+                self._sync(name)
+        except Exception:
+            self.remove_body(name)
+            raise
         self.version += 1
+        self.layout_version += 1
         log.info("added body %s (%s) as %s", name, cls, symbol)
         return state
 
@@ -412,6 +501,7 @@ class World:
         self.scene.remove_body(name)
         del self.bodies[name]
         self.version += 1
+        self.layout_version += 1
 
     def next_symbol(self, prefix: str) -> str:
         """The first free constant prefix<N> after the existing ones (gr7 after gr1..gr6)."""

@@ -40,9 +40,11 @@ def test_att_after_locking_a_tool(service: GeometryService) -> None:
 def test_att_of_the_hinge_on_the_pallet(service: GeometryService) -> None:
     facts = service.handle({"kind": "facts", "pred": "att", "args": ["pc"]})["facts"]
     assert "att(pc,leaf1)" in facts and "att(conveyor,pc)" in facts
-    # put the retainer onto leaf1: att(leaf1, retainer), as in the paper's vision-test example
-    service.handle({"kind": "detach", "child": "retainer", "to": "leaf1"})
-    assert service.handle({"kind": "facts", "pred": "att", "args": ["leaf1", "retainer"]})["ok"]
+    # the retainer lies on the pallet beside leaf1, not on it: attaching it to leaf1 from there is refused
+    # (test_retainer_placed_on_leaf1_moves_with_the_pallet puts it there with the arm)
+    r = service.handle({"kind": "detach", "child": "retainer", "to": "leaf1"})
+    assert not r["ok"] and "m from leaf1" in r["error"]
+    assert "att(pc,retainer)" in service.handle({"kind": "facts", "pred": "att", "args": ["retainer"]})["facts"]
 
 
 def test_vol_of_a_box_and_a_cylinder(service: GeometryService) -> None:

@@ -103,7 +103,14 @@ def test_two_arms_move_at_once_to_neighbouring_slots_and_never_touch(k1_target: 
     def go(arm: str, target: str) -> None:
         replies[arm] = service.handle({"kind": "act", "pred": "canMov", "args": [arm, "curr", target]})
 
-    movers = [threading.Thread(target=go, args=("k1", k1_target)), threading.Thread(target=go, args=("k2", k2_target))]
+    def go_k2_once_k1_moves() -> None:
+        # INT runs on snapshots without the world lock, so which arm reserves first is a race: start k2 once
+        # k1's motion is in flight (k2 then plans around k1's reservation, or waits for it).
+        while "k1" not in service.reservations() and "k1" not in replies:
+            threading.Event().wait(0.001)
+        go("k2", k2_target)
+
+    movers = [threading.Thread(target=go, args=("k1", k1_target)), threading.Thread(target=go_k2_once_k1_moves)]
 
     def watch() -> None:
         while any(t.is_alive() for t in movers):

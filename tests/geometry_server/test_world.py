@@ -66,7 +66,14 @@ def test_parts_ride_with_the_pallet(world: World) -> None:
 def test_attach_needs_the_flange_near_the_tool(world: World) -> None:
     with pytest.raises(WorldError, match="k1 already holds gr5"):
         world.attach("gr1", "k1")
-    world.attach("gr5", "rack/slot5")  # put gr5 back (direct, test shortcut): it sits on slot 5's seat
+    with pytest.raises(WorldError, match=r"gr5 is 0\.\d+ m from the seat of slot5"):
+        world.attach("gr5", "rack/slot5")  # k1 at home: no teleporting a tool from the flange into the rack
+    # test shortcut: release gr5 and put it just above slot 5's seat, then it may go in
+    world.detach("gr5")
+    above = world.pose_of("rack/slot5") @ world._seat_pose("rack/slot5", world.bodies["gr5"].shape)
+    above[2, 3] += 0.01
+    world.set_body_pose("gr5", above)
+    world.attach("gr5", "rack/slot5")  # it sits on slot 5's seat
     seat = world.pose_of("rack/slot5")
     assert np.allclose(world.pose_of("gr5")[:2, 3], seat[:2, 3])
     assert world.pose_of("gr5")[2, 3] > seat[2, 3]
