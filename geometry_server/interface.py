@@ -103,6 +103,7 @@ class Interface:
         )
         self.reservations = reservations
         self.ik_cache = IkCache()
+        self.cache_tag: object = None  # which random stream IK drew from (bound(): the request's seed)
 
     def bound(
         self,
@@ -117,6 +118,7 @@ class Interface:
         other = copy.copy(self)
         other.world = world
         other.rng = rng
+        other.cache_tag = seed
         other.options = replace(self.options, seed=seed)
         other.obs_options = replace(self.obs_options, seed=seed)
         res = list(reservations)
@@ -211,7 +213,7 @@ class Interface:
                 return done(False, [literal("holding", task.arm, task.held, negated=True)], f"{task.arm} does not hold {task.held}")
 
         q0 = w.arm_q(task.arm)
-        smp = smp_goals(w, task, self.rng, self.ik_cache)
+        smp = smp_goals(w, task, self.rng, self.ik_cache, cache_tag=self.cache_tag)
         details.update(ik_ms=smp.ik_ms, goal_poses=smp.poses, goals=len(smp.goals), unreachable_poses=smp.unreachable)
         if smp.poses == 0:
             # Not a geometric fact: the config gives SMP nothing to aim at (unreachable would be false).

@@ -178,10 +178,10 @@ def _to_tool0(world: World, task: Task, g: GoalSpec, pose: np.ndarray) -> np.nda
 
 
 class IkCache:
-    """IK solutions per (arm, goal pose, seed pose): SMP goals repeat (the same tool in the same slot asked from
-    the same pose), so INT does not pay IK again. The seed (the arm's current pose) is part of the key because
-    IK results depend on it: a cached answer is exactly what a fresh search would return. Bounded, FIFO,
-    thread-safe."""
+    """IK solutions per (arm, goal pose, seed pose, tag): SMP goals repeat (the same tool in the same slot asked
+    from the same pose), so INT does not pay IK again. IK results depend on the seed pose (the arm's current
+    pose) and on the random generator (`tag`: the request's seed, see service.request_seed), so both are in
+    the key: a cached answer is exactly what a fresh search would return. Bounded, FIFO, thread-safe."""
 
     def __init__(self, max_entries: int = 4096) -> None:
         self._d: dict[tuple, list[np.ndarray]] = {}
@@ -189,26 +189,26 @@ class IkCache:
         self._lock = threading.Lock()
 
     @staticmethod
-    def key(arm: str, pose: np.ndarray, seed: np.ndarray | None = None) -> tuple:
+    def key(arm: str, pose: np.ndarray, seed: np.ndarray | None = None, tag: object = None) -> tuple:
         s = () if seed is None else tuple(np.round(np.asarray(seed, dtype=float), 9).tolist())
-        return (arm, *np.round(pose[:3, :].ravel(), 6).tolist(), *s)
+        return (arm, *np.round(pose[:3, :].ravel(), 6).tolist(), *s, tag)
 
-    def get(self, arm: str, pose: np.ndarray, seed: np.ndarray | None = None) -> list[np.ndarray] | None:
+    def get(self, arm: str, pose: np.ndarray, seed: np.ndarray | None = None, tag: object = None) -> list[np.ndarray] | None:
         with self._lock:
-            return self._d.get(self.key(arm, pose, seed))
+            return self._d.get(self.key(arm, pose, seed, tag))
 
-    def put(self, arm: str, pose: np.ndarray, sols: list[np.ndarray], seed: np.ndarray | None = None) -> None:
+    def put(self, arm: str, pose: np.ndarray, sols: list[np.ndarray], seed: np.ndarray | None = None, tag: object = None) -> None:
         with self._lock:
             if len(self._d) >= self._max:
                 self._d.pop(next(iter(self._d)))
-            self._d[self.key(arm, pose, seed)] = sols
+            self._d[self.key(arm, pose, seed, tag)] = sols
 
     def clear(self) -> None:
         with self._lock:
             self._d.clear()
 
 
-def smp_goals(world: World, task: Task, rng: np.random.Generator, cache: IkCache | None = None) -> SmpResult:
+def smp_goals(world: World, task: Task, rng: np.random.Generator, cache: IkCache | None = None, cache_tag: object = None) -> SmpResult:
     """SMP(c_I, p, o..): joint goals (IK from the current pose, with restarts), nearest the current pose first."""
     import time
 
@@ -224,11 +224,11 @@ def smp_goals(world: World, task: Task, rng: np.random.Generator, cache: IkCache
     goals: list[SmpGoal] = []
     unreachable = 0
     for pose, label in poses:
-        sols = cache.get(task.arm, pose, q0) if cache is not None else None
+        sols = cache.get(task.arm, pose, q0, cache_tag) if cache is not None else None
         if sols is None:
             sols = arm.ik_solutions(pose, q0, rng, max_solutions=r.ik_solutions_per_goal, options=options)
             if cache is not None:
-                cache.put(task.arm, pose, sols, q0)
+                cache.put(task.arm, pose, sols, q0, cache_tag)
         if not sols:
             unreachable += 1
         for i, q in enumerate(sols):
