@@ -149,3 +149,33 @@ def test_a_world_change_retakes_the_arm_locks_when_the_carrier_changed_meanwhile
         lock.release()
     th.join(10)
     assert done.is_set() and reply["ok"] and calls["n"] >= 3
+
+
+def test_act_rechecks_a_snapshot_plan_against_the_world_before_reserving(monkeypatch) -> None:
+    """Finding 8: INT plans on a snapshot without the lock; a body added meanwhile must not be driven into."""
+    from geometry_server.config import pose_from_list
+    from geometry_server.shapes import Shape
+
+    service = GeometryService.from_config(None, seed=0, speed_factor=1000.0)
+    w = service.world
+    real = service._evaluate
+    calls = {"n": 0}
+
+    def evaluate_then_change(req):
+        out = real(req)
+        calls["n"] += 1
+        if calls["n"] == 1:  # between the snapshot's plan and the reservation, a crate appears over gr1
+            p = w.pose_of("gr1")[:3, 3]
+            with w.lock:
+                w.add_body("crate", Shape.box(0.3, 0.3, 0.3), cls="obstacle", symbol="crate",
+                           pose=pose_from_list([p[0], p[1], p[2] + 0.25, 0, 0, 0]))
+        return out
+
+    monkeypatch.setattr(service, "_evaluate", evaluate_then_change)
+    q0 = w.arm_q("k1")
+    r = service.handle({"kind": "act", "pred": "canMov", "args": ["k1", "curr", "gr1"]})
+    assert calls["n"] >= 2, "the stale plan was reserved without a second look"
+    if r["ok"]:
+        assert all(w.scene.is_valid("k1", np.array(q)) for q in r["plan"]["waypoints"])
+    else:
+        assert np.allclose(w.arm_q("k1"), q0) and any("crate" in f for f in r["facts"])
