@@ -417,9 +417,13 @@ class Agent:
             if top.pc < len(top.body):
                 op = top.body[top.pc]
         if ev.kind == DEL_ACH or ev.kind == DEL_TEST:
-            # a failure handler that cannot run
+            # a failure event no plan can handle: Jason drops the intention ("could not finish")
             if it is not None:
-                self._drop(it, f"{msg}")
+                plan = it.stack[-1].plan.name if it.stack else None
+                err = AslRuntimeError(self.name, msg, plan, op.loc if op is not None else None,
+                                      f"intention {it.id} dropped")
+                self.errors.append(err)
+                self._drop(it, str(err))
             return
         self._fail(it, Fail(error, msg, op, goal_event=ev))
 
@@ -478,11 +482,13 @@ class Agent:
             if not stack:
                 self._finish(it)
                 return
-        while stack[-1].pc >= len(stack[-1].body):
+        top = stack[-1]
+        while top.pc >= len(top.body) or (top.plan.ends is not None and top.pc in top.plan.ends):
             self._pop_frame(it)
             if not stack:
                 self._finish(it)
                 return
+            top = stack[-1]
         if it is not self._atomic:
             self.runnable.append(it)
 
@@ -603,7 +609,10 @@ class Agent:
         if op is not None and op.term is not None:
             code = op.term
             if it is not None and it.stack:
-                code = resolve(code, it.stack[-1].scope)
+                try:
+                    code = resolve(code, it.stack[-1].scope)
+                except AslEvalError:  # the formula failed computing it: show it as written
+                    pass
             annots.append(Struct("code", (code,)))
         if loc is not None:
             annots.append(Struct("code_src", (loc.file,)))
@@ -630,18 +639,10 @@ class Agent:
             self.warn(self._failure_text(f, None))
             return
         stack = it.stack
-        start = len(stack) - 1
-        top = stack[start] if stack else None
-        if ge is None and top is not None and top.handles is not NOT_HANDLER:
-            # A -!g plan itself failed. As Jason 3 does, the search goes on below g: the goal
-            # that called g may handle it (this is how "g still fails" is written: -!g ... .fail).
-            h = top.handles
-            start -= 1
-            if h is not None:
-                while start >= 0 and stack[start] is not h:
-                    start -= 1
-                start -= 1
-        for i in range(start, -1, -1):
+        # Jason's Intention.findEventForFailure: from the top, the first frame whose trigger has
+        # a relevant deletion plan; only a goal addition there gives an event. A -!g frame stops
+        # the search (it has a -!g plan: itself), so a failure in a failure handler drops the intention.
+        for i in range(len(stack) - 1, -1, -1):
             fr = stack[i]
             k = fr.plan.kind
             lit = fr.event
@@ -659,11 +660,15 @@ class Agent:
         op = f.op
         plan = it.stack[-1].plan.name if it is not None and it.stack else None
         goal = ""
-        if it is not None:
-            for fr in reversed(it.stack):
-                if fr.plan.kind == ADD_ACH:
-                    goal = f"goal !{to_str(fr.event.without_annots())} failed: "
-                    break
+        if it is not None and it.stack:
+            top = it.stack[-1]
+            if top.plan.kind == DEL_ACH:
+                goal = f"failure plan -!{to_str(top.event.without_annots())} failed: "
+            else:
+                for fr in reversed(it.stack):
+                    if fr.plan.kind == ADD_ACH:
+                        goal = f"goal !{to_str(fr.event.without_annots())} failed: "
+                        break
         if f.goal_event is not None and f.goal_event.kind == ADD_ACH:
             goal = f"goal !{to_str(f.goal_event.lit.without_annots())} failed: "
         err = AslRuntimeError(self.name, f"{goal}{f.message} ({f.error})", plan,

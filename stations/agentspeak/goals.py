@@ -6,9 +6,9 @@ from collections import deque
 from typing import TYPE_CHECKING
 
 from stations.agentspeak.intentions import DONE, NOT_HANDLER, RUNNABLE, SUSPENDED, Event
-from stations.agentspeak.plans import ADD_ACH, DEL_ACH
-from stations.agentspeak.terms import Struct, atom, to_str
-from stations.agentspeak.unify import unify
+from stations.agentspeak.plans import ADD_ACH, ADD_TEST, DEL_ACH, DELETION_OF
+from stations.agentspeak.terms import Struct, to_str
+from stations.agentspeak.unify import resolve, unify
 
 if TYPE_CHECKING:
     from stations.agentspeak.agent import Agent, Intention
@@ -96,23 +96,41 @@ def succeed_goal(ag: Agent, goal: Struct) -> None:
 
 
 def fail_goal(ag: Agent, goal: Struct) -> None:
+    """Jason's .fail_goal: drop the frames of ``goal`` (and those above), then post ``-!goal``
+    (the argument alone, no annotations) when a plan is relevant for it; else, as Jason's
+    findEventForFailure, the first frame below with a relevant deletion plan gets its ``-!``
+    event if it is a goal addition; else the intention is dropped."""
     for it, i in frames_for(ag, goal):
         remove_events_of(ag, it)
         ag._cancel_wait(it)
-        fr = it.stack[i]
-        lit = fr.event
-        was_runnable = it.state == RUNNABLE
-        if (DEL_ACH, lit.functor, len(lit.args), lit.neg) in ag.plans:
-            annots = (Struct("error", (atom("ia_failed"),)),
-                      Struct("error_msg", (f"goal {to_str(lit.without_annots())} failed by .fail_goal",)))
-            ag.events.append(Event(DEL_ACH, Struct(lit.functor, lit.args, lit.annots + annots, lit.neg),
-                                     it, handles=fr))
-            it.state = SUSPENDED
-            if was_runnable:
-                try:
-                    ag.runnable.remove(it)
-                except ValueError:
-                    pass
+        stack = it.stack
+        lit = stack[i].event
+        while len(stack) > i:
+            f2 = stack.pop()
+            if f2.plan.atomic:
+                ag._atomic_dec(it)
+        if it.state == RUNNABLE:
+            try:
+                ag.runnable.remove(it)
+            except ValueError:
+                pass
+        ev = None
+        if (DEL_ACH, goal.functor, len(goal.args), goal.neg) in ag.plans:
+            u: dict = {}
+            unify(goal, lit, u, None)  # Jason: the argument, with what matching the goal bound
+            ev = Event(DEL_ACH, resolve(goal, u), it, handles=None)
         else:
-            ag._drop(it, f"[{ag.name}] goal !{to_str(lit.without_annots())} failed by .fail_goal; "
-                           f"intention {it.id} dropped")
+            for j in range(len(stack) - 1, -1, -1):
+                fr = stack[j]
+                fe = fr.event
+                k = fr.plan.kind
+                if (DELETION_OF[k], fe.functor, len(fe.args), fe.neg) in ag.plans:
+                    if k == ADD_ACH or k == ADD_TEST:
+                        ev = Event(DELETION_OF[k], fe, it, handles=fr)
+                    break
+        if ev is not None:
+            ag.events.append(ev)
+            it.state = SUSPENDED
+        else:
+            ag._drop(it, f"[{ag.name}] goal !{to_str(lit.without_annots())} failed by .fail_goal "
+                         f"and no plan handles it; intention {it.id} dropped")

@@ -54,6 +54,14 @@ class Parser:
         return Location(self.file, t.line, t.col, text)
 
     def error(self, t: Token, message: str) -> _ParseError:
+        if t.kind == "eof" and len(self.toks) > 1:
+            # point just after the last token (the end of file has no line of its own to show)
+            k = len(self.toks) - 1  # the eof token is the last one
+            if k > 0:
+                prev = self.toks[k - 1]
+                text = self.lines[prev.line - 1] if 0 < prev.line <= len(self.lines) else ""
+                return _ParseError(Diagnostic(Location(self.file, prev.line, prev.col + prev.length, text),
+                                              message, 1))
         return _ParseError(Diagnostic(self.loc(t), message, t.length))
 
     def describe(self, t: Token) -> str:

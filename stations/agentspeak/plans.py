@@ -37,10 +37,13 @@ class Plan:
     """A compiled plan: trigger kind and literal, context query, body ops, label and flags."""
 
     __slots__ = ("label", "kind", "head", "context", "body", "atomic", "loc", "text", "key",
-                 "head_annots", "head_vars")
+                 "head_annots", "head_vars", "ends")
 
-    def __init__(self, label, kind, head, context, body, loc, text) -> None:
+    def __init__(self, label, kind, head, context, body, loc, text, ends: frozenset | None = None) -> None:
         self.label = label
+        # pcs where only the end jumps of if-blocks remain: the plan is finished there (Jason
+        # inserts an if's block in the body, so the plan ends with its block's last formula)
+        self.ends = ends
         self.kind = kind
         self.head = head
         self.context = context
@@ -275,12 +278,13 @@ class CondJumpOp(Op):
 class JumpOp(Op):
     """Structural jump (end of a block); runs its target at once, costing no cycle."""
 
-    __slots__ = ("target",)
+    __slots__ = ("target", "forward")
 
-    def __init__(self, loc) -> None:
+    def __init__(self, loc, forward: bool = False) -> None:
         self.term = None
         self.loc = loc
         self.target = -1
+        self.forward = forward  # the end of an if-block (loops jump back)
 
     def run(self, ag, it, fr):
         fr.pc = t = self.target
@@ -376,8 +380,22 @@ def compile_plan(p: ast.PlanDecl, ias: dict) -> Plan:
     context = to_query(p.context, ias) if p.context is not None else None
     if type(context) is QTrue:
         context = None
-    plan = Plan(p.label, kind, p.trigger.literal, context, tuple(ops), p.loc, p.text or ast.plan_text(p))
+    plan = Plan(p.label, kind, p.trigger.literal, context, tuple(ops), p.loc, p.text or ast.plan_text(p),
+                _end_pcs(ops))
     return plan
+
+
+def _end_pcs(ops: list) -> frozenset | None:
+    """The pcs of if-block end jumps that lead (through other such jumps) to the plan's end."""
+    n = len(ops)
+    ends = set()
+    for i, op in enumerate(ops):
+        t = i
+        while t < n and type(ops[t]) is JumpOp and ops[t].forward:
+            t = ops[t].target
+        if t >= n and t != i:
+            ends.add(i)
+    return frozenset(ends) if ends else None
 
 
 def _compile_body(body: list, ops: list, ias: dict, slots: list) -> None:
@@ -409,7 +427,7 @@ def _compile_body(body: list, ops: list, ias: dict, slots: list) -> None:
                 cj = CondJumpOp(cond, f.loc)
                 ops.append(cj)
                 _compile_body(block, ops, ias, slots)
-                j = JumpOp(f.loc)
+                j = JumpOp(f.loc, forward=True)
                 ops.append(j)
                 end_jumps.append(j)
                 cj.target = len(ops)

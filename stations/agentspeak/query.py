@@ -206,15 +206,25 @@ class QCompare(Query):
 
 
 class QUnify(Query):
-    __slots__ = ("a", "b")
+    """``A = B``; an arithmetic side is computed first, as Jason does (an error fails it)."""
+
+    __slots__ = ("a", "b", "arith")
 
     def __init__(self, a: Term, b: Term) -> None:
         self.a = a
         self.b = b
+        self.arith = type(a) is Expr or type(b) is Expr
 
     def solve(self, ag, s, trail):
+        a = self.a
+        b = self.b
+        if self.arith:
+            if type(a) is Expr:
+                a = resolve(a, s)
+            if type(b) is Expr:
+                b = resolve(b, s)
         mark = len(trail)
-        if unify(self.a, self.b, s, trail):
+        if unify(a, b, s, trail):
             yield None
         undo(s, trail, mark)
 

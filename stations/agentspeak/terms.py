@@ -232,11 +232,18 @@ def is_true(t: Term) -> bool:
 INFIX_OPS = frozenset(["&", "|", "<", "<=", ">", ">=", "==", "\\==", "=", "=.."])
 
 
+_INF = float("inf")
+
+
 def format_number(n: int | float) -> str:
     """Jason prints integral numbers without a decimal point: ``2``, not ``2.0``."""
     if type(n) is float:
-        if n != n or n in (float("inf"), float("-inf")):
-            return repr(n)
+        if n != n:
+            return "NaN"  # Java's Double.toString, as Jason prints
+        if n == _INF:
+            return "Infinity"
+        if n == -_INF:
+            return "-Infinity"
         if n == int(n) and abs(n) < 1e16:
             return str(int(n))
         return repr(n)

@@ -177,6 +177,12 @@ def evaluate(t: Term, s: dict) -> int | float:
 
 
 def arith(op: str, a, b):
+    """``a op b`` as Jason computes it (in doubles, Java's rules), keeping integers integral.
+
+    ``/`` is real division (``1/0`` is Infinity, ``0/0`` NaN), ``mod`` by zero is NaN, ``**``
+    never raises (NaN or Infinity instead); only ``div`` by zero (Java's integer division) and
+    an overflow raise :class:`AslEvalError`, which fails the formula.
+    """
     if b is None:
         return -a
     if op == "+":
@@ -184,27 +190,45 @@ def arith(op: str, a, b):
     if op == "-":
         return a - b
     if op == "*":
-        return a * b
-    try:
-        if op == "/":
-            r = a / b
-            return r
-        if op == "div":
-            if type(a) is int and type(b) is int:
-                q = abs(a) // abs(b)
-                return q if (a >= 0) == (b >= 0) else -q
-            return float(math.trunc(a / b))
-        if op == "mod":
-            if type(a) is int and type(b) is int:
-                return int(math.fmod(a, b)) if abs(a) < 2**52 else a - b * (abs(a) // abs(b) * (1 if (a >= 0) == (b >= 0) else -1))
-            return math.fmod(a, b)
-    except ZeroDivisionError:
-        raise AslEvalError("division by zero") from None
-    if op == "**":
         try:
-            return a ** b
+            return a * b
         except OverflowError:
             raise AslEvalError("arithmetic overflow") from None
+    try:
+        if op == "/":
+            if b == 0:
+                if a == 0 or a != a:
+                    return math.nan
+                return math.inf if (a > 0) == (math.copysign(1.0, b) > 0) else -math.inf
+            return a / b
+        if op == "div":
+            if type(a) is not int:
+                a = int(a)
+            if type(b) is not int:
+                b = int(b)
+            if b == 0:
+                raise AslEvalError("division by zero (div)")
+            q = abs(a) // abs(b)
+            return q if (a >= 0) == (b >= 0) else -q
+        if op == "mod":
+            if b == 0:
+                return math.nan
+            if type(a) is int and type(b) is int:
+                r = abs(a) % abs(b)
+                return r if a >= 0 else -r
+            return math.fmod(a, b)
+        if op == "**":
+            try:
+                r = a ** b
+            except ZeroDivisionError:
+                return math.inf
+            if type(r) is complex:
+                return math.nan
+            return r
+    except OverflowError:
+        raise AslEvalError("arithmetic overflow") from None
+    except (ValueError, TypeError) as exc:
+        raise AslEvalError(f"cannot compute {a} {op} {b}: {exc}") from None
     raise AslEvalError(f"unknown operator {op}")
 
 

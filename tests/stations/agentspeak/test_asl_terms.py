@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from stations.agentspeak import Cons, Struct, Var, atom, parse_term, to_str
@@ -101,8 +103,15 @@ def test_arithmetic() -> None:
     assert evaluate(Expr("-", X, None), s) == -7
     with pytest.raises(AslEvalError):
         evaluate(Expr("+", Var("U"), 1), {})
+    # Jason computes in doubles: 1/0 is Infinity, 0/0 and 7 mod 0 NaN; only div by 0 fails
+    assert evaluate(Expr("/", 1, 0), {}) == math.inf and evaluate(Expr("/", -1, 0), {}) == -math.inf
+    assert math.isnan(evaluate(Expr("/", 0, 0), {})) and math.isnan(evaluate(Expr("mod", 7, 0), {}))
+    assert math.isnan(evaluate(Expr("**", -8, 0.5), {})) and evaluate(Expr("**", 0, -1), {}) == math.inf
+    assert evaluate(Expr("div", 7.5, 2), {}) == 3 and evaluate(Expr("mod", 7, -2), {}) == 1
     with pytest.raises(AslEvalError):
-        evaluate(Expr("/", 1, 0), {})
+        evaluate(Expr("div", 7, 0), {})
+    assert format_number(math.inf) == "Infinity" and format_number(-math.inf) == "-Infinity"
+    assert format_number(math.nan) == "NaN"
     assert resolve(Struct("p", (Expr("+", X, 1),)), s) == Struct("p", (8,))
 
 
