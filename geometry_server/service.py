@@ -71,6 +71,9 @@ class GeometryService:
         self.on_world = on_world
         self._reservations: dict[str, SweptVolume] = {}
         self._targets: dict[str, frozenset[str]] = {}  # arm -> bodies of the target of its act in progress
+        # arm -> (world.version, snapshot): INT reads a snapshot only, and INTs of one arm are serialised by
+        # its lock, so an arm's last snapshot serves its next INT as long as the world has not changed.
+        self._snapshots: dict[str, tuple[int, World]] = {}
         self._changed = threading.Condition(world.lock)  # a reservation ended / the world changed
         self._arm_locks = {a: threading.Lock() for a in world.arms}
         self.interface = Interface(world, self.config.planner, np.random.default_rng(seed),
@@ -139,7 +142,13 @@ class GeometryService:
         """INT on a private snapshot of the world, without holding the world lock (so motions in flight keep
         publishing at their rate). The caller holds the arm's lock."""
         with self.world.lock:
-            snap = self.world.clone()
+            arm = self._task(req).arm
+            cached = self._snapshots.get(arm)
+            if cached is not None and cached[0] == self.world.version:
+                snap = cached[1]  # nothing changed since: reuse it (and the collision checkers it has built)
+            else:
+                snap = self.world.clone()
+                self._snapshots[arm] = (self.world.version, snap)
             reservations = list(self._reservations.values())
         task = self._task(req, snap)
         seed = self.request_seed("int", task.pred.name, task.args)
@@ -302,9 +311,14 @@ class GeometryService:
             if len(args) != 2 or args[0] == args[1]:
                 raise QueryError(f"coll takes 2 different objects, got {args}")
             samples = _count(req, "samples", None)
-            snap = w.clone()  # sampling can take a while: not under the lock
-        rng = np.random.default_rng(self.request_seed("facts", "coll", args))
-        ans = ab.coll(snap, args[0], args[1], rng, samples=samples)
+            rng = np.random.default_rng(self.request_seed("facts", "coll", args))
+            ans = ab.coll(w, args[0], args[1], rng, samples=0)  # the proofs are cheap: no snapshot needed
+            if ans.status is ab.CollStatus.UNKNOWN and samples != 0:
+                snap = w.clone()  # sampling can take a while: not under the lock
+            else:
+                snap = None
+        if snap is not None:
+            ans = ab.coll(snap, args[0], args[1], np.random.default_rng(self.request_seed("facts", "coll", args)), samples=samples)
         return {"ok": ans.status is ab.CollStatus.TRUE, "facts": ans.facts(), "status": str(ans.status),
                 "witness": ans.witness, "touching": list(ans.touching) if ans.touching else None,
                 "proof": ans.proof, "samples": ans.samples,
