@@ -5,8 +5,11 @@ must never touch. Serialising them would be safe but would forbid what the cell 
 rack while k2 works at ws2). Instead every accepted motion *reserves its swept volume*: the boxes of
 the arm's links and carried bodies at configurations sampled densely along the whole trajectory,
 inflated by `swept_margin_m`. A plan for another arm is accepted only if none of its states touch a
-reservation in force (and the arm at rest is checked at its current configuration, as always), and
-the check and the reservation happen under the world lock, in one step. So at every instant each
+reservation in force (and the arm at rest is checked at its current configuration, as always). The
+plan is searched on a snapshot of the world without the lock (so motions keep publishing); under the
+world lock the service then re-checks it against the world and every reservation in force (densely if
+the world's layout changed, else against the reservations made since the snapshot) and reserves, in
+one step (service.GeometryService._still_valid). So at every instant each
 moving arm is inside its own reservation, and every other arm's path was checked against it:
 they cannot touch. A reservation ends when its motion ends (the arm then rests at its final
 configuration, which the reservation contained). Planning against the whole trajectory rather than
