@@ -8,7 +8,7 @@ from stations.agentspeak.errors import AslEvalError
 from stations.agentspeak.intentions import Wait
 from stations.agentspeak.plans import ADD_BEL, DEL_BEL, Fail
 from stations.agentspeak.query import EvaluableError, first_solution
-from stations.agentspeak.terms import ANNOTS_SELF, Struct, has_source, to_str
+from stations.agentspeak.terms import ANNOTS_SELF, Struct, has_source, merge_annots, to_str
 from stations.agentspeak.unify import resolve, unify
 
 if TYPE_CHECKING:
@@ -171,7 +171,7 @@ def apply_effects(ag: Agent, res, rule, i, op) -> None:
                     ag._bel_event(DEL_BEL, removed)
         else:
             if not has_source(lit.annots):
-                lit = Struct(lit.functor, lit.args, lit.annots + ANNOTS_SELF, lit.neg)
+                lit = Struct(lit.functor, lit.args, merge_annots(lit.annots, ANNOTS_SELF), lit.neg)
             added = ag.bb.add(lit)
             if added is not None:
                 ag._bel_event(ADD_BEL, added)

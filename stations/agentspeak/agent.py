@@ -25,9 +25,9 @@ from stations.agentspeak.plans import (ADD_ACH, ADD_BEL, ADD_TEST, DEL_ACH, DEL_
                                        CompiledProgram, Fail, Plan, compile_plan)
 from stations.agentspeak.query import EvaluableError, Pending, to_query
 from stations.agentspeak.terms import (ANNOTS_PERCEPT, ANNOTS_SELF, Struct, Term, Var, atom, has_source,
-                                       source_annots, to_str)
+                                       merge_annots, sort_annots, source_annots, to_str)
 from stations.agentspeak.transport import Message
-from stations.agentspeak.unify import collect_vars, resolve, resolve_fresh, undo, unify
+from stations.agentspeak.unify import collect_vars, resolve, resolve_annots, resolve_fresh, undo, unify
 
 LOG = logging.getLogger(__name__)
 
@@ -93,12 +93,12 @@ class Agent:
         for p in program.plans:
             self.add_plan(p)
         for b in program.beliefs:
-            lit = b if has_source(b.annots) else Struct(b.functor, b.args, b.annots + ANNOTS_SELF, b.neg)
+            lit = b if has_source(b.annots) else Struct(b.functor, b.args, merge_annots(b.annots, ANNOTS_SELF), b.neg)
             added = self.bb.add(lit, at_end=True)
             if added is not None:
                 self._bel_event(ADD_BEL, added)
         for g in program.goals:
-            self.events.append(Event(ADD_ACH, Struct(g.functor, g.args, g.annots + ANNOTS_SELF, g.neg), None))
+            self.events.append(Event(ADD_ACH, Struct(g.functor, g.args, merge_annots(g.annots, ANNOTS_SELF), g.neg), None))
 
     def add_plan(self, plan: Plan | str, at_end: bool = True) -> None:
         """Add a compiled plan, or plans given as text, to the library."""
@@ -162,7 +162,7 @@ class Agent:
             from stations.agentspeak.parser import parse_term
             goal = parse_term(goal)
         annots = ANNOTS_SELF if source == "self" else source_annots(source)
-        self.events.append(Event(ADD_ACH, Struct(goal.functor, goal.args, goal.annots + annots, goal.neg), None))
+        self.events.append(Event(ADD_ACH, Struct(goal.functor, goal.args, merge_annots(goal.annots, annots), goal.neg), None))
 
     def add_belief(self, lit: Struct | str, source: str = "self") -> bool:
         """Add a belief from outside (events follow as for ``+b``); True when it was new."""
@@ -170,7 +170,7 @@ class Agent:
             from stations.agentspeak.parser import parse_term
             lit = parse_term(lit)
         annots = ANNOTS_SELF if source == "self" else source_annots(source)
-        added = self.bb.add(Struct(lit.functor, lit.args, lit.annots + annots, lit.neg))
+        added = self.bb.add(Struct(lit.functor, lit.args, merge_annots(lit.annots, annots), lit.neg))
         if added is not None:
             self._bel_event(ADD_BEL, added)
             return True
@@ -622,7 +622,7 @@ class Agent:
             if any(type(a) is Struct and a.functor == "error" for a in user):
                 annots = [a for a in annots if a.functor != "error"]
             annots.extend(user)
-        return tuple(annots)
+        return sort_annots(tuple(annots))
 
     def _fail(self, it: Intention | None, f: Fail) -> None:
         """Jason's goal-failure handling for a failed formula of ``it``."""
@@ -630,7 +630,7 @@ class Agent:
         if ge is not None and ge.kind == ADD_ACH:
             lit = ge.lit
             if (DEL_ACH, lit.functor, len(lit.args), lit.neg) in self.plans:
-                fl = Struct(lit.functor, lit.args, lit.annots + self._error_annots(f, it), lit.neg)
+                fl = Struct(lit.functor, lit.args, merge_annots(lit.annots, self._error_annots(f, it)), lit.neg)
                 self.events.append(Event(DEL_ACH, fl, it, handles=None))
                 if it is not None:
                     it.state = SUSPENDED
@@ -649,7 +649,7 @@ class Agent:
             dk = DELETION_OF[k]
             if (dk, lit.functor, len(lit.args), lit.neg) in self.plans:
                 if k == ADD_ACH or k == ADD_TEST:  # Jason: a goal addition (achieve or test)
-                    fl = Struct(lit.functor, lit.args, lit.annots + self._error_annots(f, it), lit.neg)
+                    fl = Struct(lit.functor, lit.args, merge_annots(lit.annots, self._error_annots(f, it)), lit.neg)
                     self.events.append(Event(dk, fl, it, handles=fr))
                     it.state = SUSPENDED
                     return
@@ -705,14 +705,14 @@ class Agent:
                     return g
         if t.ground:
             if t.annots:
-                return t if has_source(t.annots) else Struct(t.functor, t.args, t.annots + ANNOTS_SELF, t.neg)
+                return t if has_source(t.annots) else Struct(t.functor, t.args, merge_annots(t.annots, ANNOTS_SELF), t.neg)
             return Struct(t.functor, t.args, ANNOTS_SELF, t.neg, True)
         nargs = tuple([resolve_fresh(a, s) for a in t.args])
         annots = t.annots
         if annots:
-            annots = tuple([resolve_fresh(a, s) for a in annots])
+            annots = resolve_annots(annots, s, True)
             if not has_source(annots):
-                annots = annots + ANNOTS_SELF
+                annots = merge_annots(annots, ANNOTS_SELF)
         else:
             annots = ANNOTS_SELF
         return Struct(t.functor, nargs, annots, t.neg)
@@ -768,11 +768,11 @@ class Agent:
         annots = t.annots
         if not annots:
             return Struct(t.functor, args, ANNOTS_SELF, t.neg)
-        annots = tuple([resolve(a, s) for a in annots])
+        annots = resolve_annots(annots, s)
         for a in annots:
             if type(a) is Struct and a.functor == "source":
                 return Struct(t.functor, args, annots, t.neg)
-        return Struct(t.functor, args, annots + ANNOTS_SELF, t.neg)
+        return Struct(t.functor, args, merge_annots(annots, ANNOTS_SELF), t.neg)
 
     def _del_bel_op(self, fr: Frame, op) -> None:
         s = fr.scope

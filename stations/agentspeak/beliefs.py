@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
-from stations.agentspeak.terms import ANNOTS_SELF, SOURCE_SELF, Struct, Term, Var
+from stations.agentspeak.terms import ANNOTS_SELF, SOURCE_SELF, Struct, Term, Var, merge_annots
 
 
 class _Bucket:
@@ -120,7 +120,7 @@ class BeliefBase:
         new = [a for a in lit.annots if a not in oa]
         if not new:
             return None
-        merged = Struct(old.functor, old.args, oa + tuple(new), old.neg)
+        merged = Struct(old.functor, old.args, merge_annots(oa, tuple(new)), old.neg)
         b.set_existing(args, merged)
         if g.by_first is not None:
             fk = _index_key(args[0])

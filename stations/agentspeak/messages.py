@@ -8,7 +8,7 @@ from stations.agentspeak.errors import AslError, UnknownAgent
 from stations.agentspeak.intentions import Event
 from stations.agentspeak.plans import ADD_ACH, ADD_BEL, DEL_BEL, compile_plan
 from stations.agentspeak.query import Pending, all_solutions, first_solution, to_query
-from stations.agentspeak.terms import FALSE, PlanTerm, Struct, source_annots, to_str
+from stations.agentspeak.terms import FALSE, PlanTerm, Struct, merge_annots, source_annots, to_str
 from stations.agentspeak.transport import Message
 from stations.agentspeak.unify import resolve, unify
 
@@ -34,7 +34,7 @@ def handle(ag: Agent, m: Message) -> None:
         items = content if type(content) is tuple else (content,)
         for c in items:
             if type(c) is Struct and c is not FALSE and not (c.functor == "false" and not c.args):
-                added = ag.bb.add(Struct(c.functor, c.args, c.annots + src, c.neg))
+                added = ag.bb.add(Struct(c.functor, c.args, merge_annots(c.annots, src), c.neg))
                 if added is not None:
                     ag._bel_event(ADD_BEL, added)
     elif perf == "untell":
@@ -60,7 +60,7 @@ def handle(ag: Agent, m: Message) -> None:
     elif perf == "achieve":
         if type(content) is Struct:
             ag.events.append(Event(ADD_ACH, Struct(content.functor, content.args,
-                                                      content.annots + src, content.neg), None))
+                                                      merge_annots(content.annots, src), content.neg), None))
     elif perf == "unachieve":
         if type(content) is Struct:
             ag.drop_desire(content)

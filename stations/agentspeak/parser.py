@@ -5,7 +5,7 @@ from __future__ import annotations
 from stations.agentspeak import ast
 from stations.agentspeak.errors import AslSyntaxError, Diagnostic, Location
 from stations.agentspeak.lexer import Token, tokenize
-from stations.agentspeak.terms import Cons, Expr, PlanTerm, Struct, Term, Var, atom
+from stations.agentspeak.terms import ANNOT_TAIL, Cons, Expr, PlanTerm, Struct, Term, Var, atom, sort_annots
 
 MAX_ERRORS = 20
 
@@ -369,7 +369,7 @@ class Parser:
         annots: tuple = ()
         if self.is_p("[") and not self.tok.space_before:
             self.advance()
-            annots = tuple(self.arglist("]"))
+            annots = self.annot_list()
         if not args and not annots and not neg:
             if t.kind == "atom":
                 return atom(t.value)
@@ -385,6 +385,31 @@ class Parser:
             items.append(self.logexpr())
         self.expect_p(close, "to close the argument list" if close == ")" else "to close the annotations")
         return items
+
+    def annot_list(self) -> tuple:
+        """``[a, b]`` or ``[a, b | T]`` after a literal: a set, kept in Jason's order."""
+        if self.is_p("]"):
+            self.advance()
+            return ()
+        # '|' separates the tail, as in a list; a disjunction needs parentheses
+        items = [self.logand()]
+        while self.is_p(","):
+            self.advance()
+            items.append(self.logand())
+        tail = None
+        if self.is_p("|"):
+            bar = self.advance()
+            tail = self.logand()
+            if type(tail) is tuple:
+                items.extend(tail)
+                tail = None
+            elif type(tail) is not Var:
+                raise self.error(bar, "the tail of annotations must be a variable or a list")
+        self.expect_p("]", "to close the annotations")
+        annots = sort_annots(tuple(items))
+        if tail is not None:
+            annots = annots + (Struct(ANNOT_TAIL, (tail,)),)
+        return annots
 
     def logexpr(self) -> Term:
         left = self.logand()

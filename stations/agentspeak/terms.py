@@ -177,6 +177,62 @@ def source_annots(name: str) -> tuple:
     return t
 
 
+# ---------------------------------------------------------------------------------------------
+# Jason's standard order of terms, used for annotation sets (Pred.addAnnot keeps them sorted):
+# numbers < lists < strings < literals (by arity, then functor, then arguments; negated ones
+# after) < variables. ``p[a|T]`` keeps its tail as a last ``$tail(T)`` annotation.
+
+ANNOT_TAIL = "$tail"
+
+
+def term_key(t: Term) -> tuple:
+    """A sort key giving Jason's compareTo order."""
+    tt = type(t)
+    if tt is int or tt is float:
+        return (0, t)
+    if tt is Struct:
+        if t.functor == ANNOT_TAIL:
+            return (9,)
+        return (3, t.neg, len(t.args), t.functor, tuple(map(term_key, t.args)),
+                tuple(map(term_key, t.annots)))
+    if tt is str:
+        return (2, t)
+    if tt is tuple:
+        return (1, len(t), tuple(map(term_key, t)))
+    if tt is Var:
+        return (5, t.name)
+    return (4, to_str(t))
+
+
+def sort_annots(annots: tuple) -> tuple:
+    """An annotation set in Jason's order, without duplicates."""
+    if len(annots) < 2:
+        return annots
+    out = []
+    for a in sorted(annots, key=term_key):
+        if not out or out[-1] != a:
+            out.append(a)
+    return tuple(out)
+
+
+def merge_annots(a: tuple, b: tuple) -> tuple:
+    """The union of two sorted annotation sets, sorted."""
+    if not a:
+        return b
+    if not b:
+        return a
+    return sort_annots(a + b)
+
+
+def annot_tail(annots: tuple) -> Term | None:
+    """The tail variable of ``[a, b | T]`` annotations, or None."""
+    if annots:
+        last = annots[-1]
+        if type(last) is Struct and last.functor == ANNOT_TAIL:
+            return last.args[0]
+    return None
+
+
 def _ground_other(a) -> bool:
     t = type(a)
     if t is tuple:
@@ -275,7 +331,12 @@ def to_str(t: Term) -> str:
         if t.args:
             s += "(" + ",".join(map(to_str, t.args)) + ")"
         if t.annots:
-            s += "[" + ",".join(map(to_str, t.annots)) + "]"
+            an = t.annots
+            tail = annot_tail(an)
+            if tail is None:
+                s += "[" + ",".join(map(to_str, an)) + "]"
+            else:
+                s += "[" + ",".join(map(to_str, an[:-1])) + "|" + to_str(tail) + "]"
         return s
     if tt is tuple:
         return "[" + ",".join(map(to_str, t)) + "]"

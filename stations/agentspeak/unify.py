@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from stations.agentspeak.errors import AslEvalError
-from stations.agentspeak.terms import Cons, Expr, PlanTerm, Struct, Term, Var
+from stations.agentspeak.terms import ANNOT_TAIL, Cons, Expr, PlanTerm, Struct, Term, Var, sort_annots
 
 
 def fresh() -> Var:
@@ -49,7 +49,7 @@ def resolve(t: Term, s: dict) -> Term:
             nargs = tuple([resolve(a, s) for a in args])
         annots = t.annots
         if annots:
-            annots = tuple([resolve(a, s) for a in annots])
+            annots = _annots_done([resolve(a, s) for a in annots])
         return Struct(t.functor, nargs, annots, t.neg)
     if tt is int or tt is str or tt is float:
         return t
@@ -70,6 +70,32 @@ def resolve(t: Term, s: dict) -> Term:
             return Cons(items + tail.items, tail.tail)
         return Cons(items, tail)
     return t
+
+
+def resolve_annots(annots: tuple, s: dict, fresh_vars: bool = False) -> tuple:
+    """Annotations resolved (tail spliced, Jason's order); ``fresh_vars`` as resolve_fresh."""
+    if fresh_vars:
+        return _annots_done([resolve_fresh(a, s) for a in annots])
+    return _annots_done([resolve(a, s) for a in annots])
+
+
+def _annots_done(out: list) -> tuple:
+    """Resolved annotations: a bound ``|T`` tail spliced in, then Jason's order."""
+    if len(out) == 1:
+        a = out[0]
+        if type(a) is not Struct or a.functor != ANNOT_TAIL:
+            return (a,)
+    last = out[-1]
+    if type(last) is Struct and last.functor == ANNOT_TAIL:
+        tl = last.args[0]
+        if type(tl) is tuple:
+            out.pop()
+            out.extend(tl)
+        elif type(tl) is Cons:
+            out.pop()
+            out.extend(tl.items)
+            out.append(Struct(ANNOT_TAIL, (tl.tail,)))
+    return sort_annots(tuple(out))
 
 
 def _numeric(x: Term) -> bool:
@@ -101,7 +127,7 @@ def resolve_fresh(t: Term, s: dict, trail: list | None = None) -> Term:
         nargs = tuple([resolve_fresh(a, s, trail) for a in t.args])
         annots = t.annots
         if annots:
-            annots = tuple([resolve_fresh(a, s, trail) for a in annots])
+            annots = _annots_done([resolve_fresh(a, s, trail) for a in annots])
         return Struct(t.functor, nargs, annots, t.neg)
     if tt is int or tt is str or tt is float:
         return t
@@ -351,7 +377,11 @@ def _unify_cons(c: Cons, lst: tuple, s: dict, trail) -> bool:
 
 
 def unify_annots(pa: tuple, ba: tuple, s: dict, trail: list | None) -> bool:
-    """Each annotation of ``pa`` unifies with some annotation of ``ba`` (greedy, first match)."""
+    """Each annotation of ``pa`` unifies with some annotation of ``ba`` (greedy, first match);
+    a ``|T`` tail of ``pa`` gets the annotations of ``ba`` that were not matched."""
+    last = pa[-1]
+    if type(last) is Struct and last.functor == ANNOT_TAIL:
+        return _unify_annots_tail(pa, ba, s, trail)
     if not ba:
         return False
     local = trail if trail is not None else []
@@ -366,8 +396,39 @@ def unify_annots(pa: tuple, ba: tuple, s: dict, trail: list | None) -> bool:
     return True
 
 
+def _unify_annots_tail(pa: tuple, ba: tuple, s: dict, trail: list | None) -> bool:
+    local = trail if trail is not None else []
+    used = set()
+    for x in pa[:-1]:
+        for j, y in enumerate(ba):
+            if j in used:
+                continue
+            mark = len(local)
+            if unify(x, y, s, local):
+                used.add(j)
+                break
+            undo(s, local, mark)
+        else:
+            return False
+    rest = tuple([y for j, y in enumerate(ba) if j not in used])
+    return unify(pa[-1].args[0], rest, s, local)
+
+
 def annots_solutions(pa: tuple, ba: tuple, s: dict, trail: list, i: int = 0):
-    """Every way the annotations ``pa`` map into ``ba`` (subset matching with backtracking)."""
+    """Every way the annotations ``pa`` map into ``ba`` (subset matching with backtracking).
+    With a ``|T`` tail there is one way, as in Jason: the first match, the rest in ``T``."""
+    if i == 0 and pa:
+        last = pa[-1]
+        if type(last) is Struct and last.functor == ANNOT_TAIL:
+            mark = len(trail)
+            if _unify_annots_tail(pa, ba, s, trail):
+                yield None
+            undo(s, trail, mark)
+            return
+    yield from _annots_solutions(pa, ba, s, trail, i)
+
+
+def _annots_solutions(pa: tuple, ba: tuple, s: dict, trail: list, i: int):
     if i == len(pa):
         yield None
         return
@@ -375,5 +436,5 @@ def annots_solutions(pa: tuple, ba: tuple, s: dict, trail: list, i: int = 0):
     for y in ba:
         mark = len(trail)
         if unify(x, y, s, trail):
-            yield from annots_solutions(pa, ba, s, trail, i + 1)
+            yield from _annots_solutions(pa, ba, s, trail, i + 1)
         undo(s, trail, mark)

@@ -1,0 +1,17 @@
+// Annotations are a set in Jason's standard order (numbers < lists < strings < literals by
+// arity, functor, arguments), as Pred.addAnnot keeps them; [A|T] binds T to the other ones
+s(1)[source(zed), b, a].
+b(1)[source(bob)[time(3)], x].
+p(1)[a, b, source(bob)].
+!start.
++!start <-
+    .findall(A, s(1)[A], L); .print(L);
+    ?s(1)[X]; .print(X);
+    .print(p(1)[source(z), b, 2, "s", f(1), a, a]);
+    .findall(B, b(1)[B], Lb); .print(Lb);
+    ?p(1)[H|T]; .print(H, " ", T);
+    for (p(1)[source(S)|R]) { .print("source ", S, " others ", R) };
+    +p(1)[new]; .findall(C, p(1)[C], Lp); .print(Lp);
+    !g(1).
++!g(X) : false.
+-!g(X)[A|B] <- .print("first ", A).
