@@ -24,10 +24,11 @@ from stations.agentspeak.intentions import (DONE, DROPPED, NOT_HANDLER, RUNNABLE
 from stations.agentspeak.plans import (ADD_ACH, ADD_BEL, ADD_TEST, DEL_ACH, DEL_BEL, DEL_TEST, DELETION_OF,
                                        CompiledProgram, Fail, Plan, compile_plan)
 from stations.agentspeak.query import EvaluableError, Pending, to_query
-from stations.agentspeak.terms import (ANNOTS_PERCEPT, ANNOTS_SELF, Struct, Term, Var, atom, has_source,
-                                       merge_annots, sort_annots, source_annots, to_str)
+from stations.agentspeak.terms import (ANNOTS_PERCEPT, ANNOTS_SELF, SOURCE_SELF, Struct, Term, Var, atom,
+                                       has_source, merge_annots, sort_annots, source_annots, to_str)
 from stations.agentspeak.transport import Message
-from stations.agentspeak.unify import collect_vars, resolve, resolve_annots, resolve_fresh, undo, unify
+from stations.agentspeak.unify import (collect_vars, resolve, resolve_annots, resolve_fresh, undo, unify,
+                                      unify_annots)
 
 LOG = logging.getLogger(__name__)
 
@@ -775,6 +776,10 @@ class Agent:
         return Struct(t.functor, args, merge_annots(annots, ANNOTS_SELF), t.neg)
 
     def _del_bel_op(self, fr: Frame, op) -> None:
+        """Jason's ``-b``: the literal as written, with source(self) unless it names a source,
+        must be believed (its annotations a subset); those annotations are removed (the belief
+        goes when no source is left) and ``-b`` is announced with that literal. As Jason's
+        prepareBodyForEvent renames free variables, the plan's variables stay unbound."""
         s = fr.scope
         t = op.term
         if op.build is None:
@@ -784,26 +789,44 @@ class Agent:
             args = t.args
         else:
             args = op.build(s)
+        annots = t.annots
+        if annots:
+            annots = resolve_annots(annots, s)
+            if not has_source(annots):
+                annots = merge_annots(annots, ANNOTS_SELF)
         key = (t.functor, len(args), t.neg)
         b = self.bb.get_ground(key, args)
-        if b is None:
+        trail: list = []
+        if b is not None:
+            if not annots:
+                if SOURCE_SELF not in b.annots:
+                    return
+                remove = ANNOTS_SELF
+            elif unify_annots(annots, b.annots, s, trail):
+                remove = resolve_annots(annots, s) if trail else annots
+            else:
+                undo(s, trail, 0)
+                return
+            lit = Struct(t.functor, args, remove, t.neg)
+        else:
+            pattern = annots if annots else ANNOTS_SELF
             for cand in self.bb.candidates(key, args[0] if args else None):
-                trail: list = []
                 ok = True
                 for x, y in zip(args, cand.args):
                     if not unify(x, y, s, trail):
                         ok = False
                         break
-                if ok:
+                if ok and unify_annots(pattern, cand.annots, s, trail):
                     b = cand
                     break
                 undo(s, trail, 0)
             if b is None:
                 return
-        remove = tuple([resolve(a, s) for a in t.annots]) if t.annots else ANNOTS_SELF
-        removed = self.bb.remove_exact(b, remove)
-        if removed is not None:
-            self._bel_event(DEL_BEL, removed)
+            lit = resolve(Struct(t.functor, args, pattern, t.neg), s)
+            remove = lit.annots
+        undo(s, trail, 0)
+        if self.bb.remove_exact(b, remove) is not None:
+            self._bel_event(DEL_BEL, lit)
 
     # -- actions, messages, goals: see actions.py, messages.py, goals.py --------------------------
     def _action(self, it: Intention, fr: Frame, op) -> None:

@@ -145,7 +145,7 @@ class BeliefBase:
     def remove_exact(self, lit: Struct, annots_to_remove: tuple | None = None) -> Struct | None:
         """Remove the annotations ``annots_to_remove`` (all when None) from the belief with
         ``lit``'s arguments; the belief goes when no source is left. Returns the removed
-        literal (with the removed annotations) or None."""
+        literal (with the removed annotations; all of them when None) or None."""
         key = (lit.functor, len(lit.args), lit.neg)
         g = self.groups.get(key)
         if g is None:
@@ -169,8 +169,9 @@ class BeliefBase:
                 has_source = True
                 break
         if not has_source:
+            # as Jason: the event names what was removed (e.g. p[source(percept)]), not the rest
             self._drop(g, args)
-            return old
+            return Struct(old.functor, old.args, removed, old.neg)
         merged = Struct(old.functor, old.args, keep, old.neg)
         b.set_existing(args, merged)
         if g.by_first is not None:
