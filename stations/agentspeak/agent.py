@@ -93,9 +93,11 @@ class Agent:
             self.action_rules.setdefault(key, []).extend(rules)
         for p in program.plans:
             self.add_plan(p)
-        for b in program.beliefs:
+        # Jason's addInitialBelsInBB: from the last to the first, each added at the front, so
+        # the belief base keeps source order and the +b events come last belief first
+        for b in reversed(program.beliefs):
             lit = b if has_source(b.annots) else Struct(b.functor, b.args, merge_annots(b.annots, ANNOTS_SELF), b.neg)
-            added = self.bb.add(lit, at_end=True)
+            added = self.bb.add(lit)
             if added is not None:
                 self._bel_event(ADD_BEL, added)
         for g in program.goals:
