@@ -657,6 +657,8 @@ class Agent:
                     it.state = SUSPENDED
                     return
                 break
+        if it.stack and it.stack[0].plan.label is None and messages.ask_failed(self, it, f):
+            return
         self._drop(it, self._failure_text(f, it))
 
     def _failure_text(self, f: Fail, it: Intention | None) -> str:

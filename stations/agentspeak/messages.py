@@ -5,39 +5,72 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from stations.agentspeak.errors import AslError, UnknownAgent
-from stations.agentspeak.intentions import Event
-from stations.agentspeak.plans import ADD_ACH, ADD_BEL, DEL_BEL, compile_plan
-from stations.agentspeak.query import Pending, all_solutions, first_solution, to_query
-from stations.agentspeak.terms import FALSE, PlanTerm, Struct, merge_annots, source_annots, to_str
+from stations.agentspeak.intentions import SUSPENDED, Event, Frame
+from stations.agentspeak.plans import ADD_ACH, ADD_BEL, ADD_TEST, DEL_BEL, Op, Plan, compile_plan
+from stations.agentspeak.query import Pending, first_solution, to_query
+from stations.agentspeak.terms import (ANNOTS_SELF, FALSE, SELF, PlanTerm, Struct, Var, atom, has_source,
+                                       merge_annots, sort_annots, source_annots, to_str)
 from stations.agentspeak.transport import Message
-from stations.agentspeak.unify import resolve, unify
+from stations.agentspeak.unify import resolve, resolve_fresh, unify
 
 if TYPE_CHECKING:
     from stations.agentspeak.agent import Agent
 
 
+def nested_source(t, sender: str):
+    """Jason's add_nested_source: ``a`` from bob is ``a[source(bob)]``; ``a[source(carl)]``
+    from bob is ``a[source(bob)[source(carl)]]``; lists element by element."""
+    tt = type(t)
+    if tt is Struct:
+        src = ANNOTS_SELF if sender == "self" else source_annots(sender)
+        annots = t.annots
+        if not annots:
+            return Struct(t.functor, t.args, src, t.neg)
+        srcs = tuple([a for a in annots if type(a) is Struct and a.functor == "source" and len(a.args) == 1])
+        if srcs:
+            s0 = src[0]
+            src = (Struct("source", s0.args, sort_annots(srcs)),)
+            annots = tuple([a for a in annots if a not in srcs])
+        return Struct(t.functor, t.args, merge_annots(annots, src), t.neg)
+    if tt is tuple:
+        return tuple([nested_source(x, sender) for x in t])
+    return t
+
+
+def _without_sources(t: Struct) -> Struct:
+    if not has_source(t.annots):
+        return t
+    return Struct(t.functor, t.args, tuple([a for a in t.annots if not (
+        type(a) is Struct and a.functor == "source" and len(a.args) == 1)]), t.neg)
+
+
 def handle(ag: Agent, m: Message) -> None:
     """Handle one message: a reply to a waiting ask, or a performative (see docs/agentspeak.md)."""
+    sender = "self" if m.sender == ag.name else m.sender  # Jason: a message from oneself is source(self)
     if m.in_reply_to is not None:
         it = ag._reply_waiters.pop(m.in_reply_to, None)
         if it is not None:
             w = it.wait
             ag._cancel_wait(it)
             content = m.content
+            if m.performative == "untell" and w.trigger == "askOne":
+                content = FALSE  # Jason's kqml plans answer an askOne they cannot answer with untell
+            else:
+                content = nested_source(content, sender)  # as Jason's applyProcMsg
             unify(w.answer, content, w.scope, None)
             ag._make_runnable(it)
             return
     perf = m.performative
-    src = source_annots(m.sender)
     content = m.content
     if perf == "tell":
         items = content if type(content) is tuple else (content,)
         for c in items:
-            if type(c) is Struct and c is not FALSE and not (c.functor == "false" and not c.args):
-                added = ag.bb.add(Struct(c.functor, c.args, merge_annots(c.annots, src), c.neg))
+            if type(c) is Struct and not (c.functor == "false" and not c.args):
+                added = ag.bb.add(nested_source(c, sender))
                 if added is not None:
                     ag._bel_event(ADD_BEL, added)
     elif perf == "untell":
+        src = ANNOTS_SELF if sender == "self" else source_annots(sender)
         items = content if type(content) is tuple else (content,)
         for c in items:
             if type(c) is not Struct:
@@ -59,26 +92,14 @@ def handle(ag: Agent, m: Message) -> None:
                     ag._bel_event(DEL_BEL, removed)
     elif perf == "achieve":
         if type(content) is Struct:
-            ag.events.append(Event(ADD_ACH, Struct(content.functor, content.args,
-                                                      merge_annots(content.annots, src), content.neg), None))
+            ag.events.append(Event(ADD_ACH, nested_source(content, sender), None))
     elif perf == "unachieve":
         if type(content) is Struct:
             ag.drop_desire(content)
-    elif perf in ("askOne", "askAll"):
-        try:
-            q = to_query(content, ag.internal_actions)
-            if perf == "askOne":
-                s: dict = {}
-                ans = resolve(content, s) if first_solution(q, ag, s, []) else FALSE
-            else:
-                ans = tuple(all_solutions(q, ag, {}, content))
-        except (Pending, AslError) as exc:
-            ag.warn(f"[{ag.name}] could not answer {perf} {to_str(content)} from {m.sender}: {exc}")
-            ans = FALSE if perf == "askOne" else ()
-        try:
-            ag.send(Message("tell", ag.name, m.sender, ans, ag.next_msg_id(), m.msg_id))
-        except UnknownAgent:
-            ag.warn(f"[{ag.name}] cannot answer unknown agent '{m.sender}'")
+    elif perf == "askOne":
+        _answer_ask_one(ag, m, sender)
+    elif perf == "askAll":
+        _answer_ask_all(ag, m)
     elif perf == "tellHow":
         try:
             if type(content) is PlanTerm:
@@ -108,3 +129,130 @@ def handle(ag: Agent, m: Message) -> None:
             pass
     else:
         ag.warn(f"[{ag.name}] unknown performative {perf} from {m.sender}")
+
+
+def _reply(ag: Agent, m: Message, perf: str, content) -> None:
+    try:
+        ag.send(Message(perf, ag.name, m.sender, content, ag.next_msg_id(), m.msg_id))
+    except UnknownAgent:
+        ag.warn(f"[{ag.name}] cannot answer unknown agent '{m.sender}'")
+
+
+def _answer_ask_one(ag: Agent, m: Message, sender: str) -> None:
+    """Jason's kqmlPlans.asl askOne: a belief of its own (answered as asked), else one from a
+    source (answered with that source), else the test goal ``?Content[source(Sender)]`` with
+    its +?g plans; untell when there is no answer."""
+    content = m.content
+    if type(content) is not Struct:
+        _reply(ag, m, "untell", content)
+        return
+    content = resolve_fresh(content, {})  # the asker's variables are not ours
+    try:
+        s: dict = {}
+        own = _without_sources(content)
+        q = to_query(Struct(own.functor, own.args, merge_annots(own.annots, ANNOTS_SELF), own.neg),
+                     ag.internal_actions)
+        if first_solution(q, ag, s, []):
+            _reply(ag, m, "tell", resolve(content, s))
+            return
+        s = {}
+        from_other = Struct(content.functor, content.args,
+                            merge_annots(content.annots, (Struct("source", (Var("AGS"),)),)), content.neg)
+        if first_solution(to_query(from_other, ag.internal_actions), ag, s, []):
+            _reply(ag, m, "tell", resolve(from_other, s))
+            return
+    except (Pending, AslError) as exc:
+        ag.warn(f"[{ag.name}] could not answer askOne {to_str(content)} from {m.sender}: {exc}")
+        _reply(ag, m, "untell", content)
+        return
+    ca = nested_source(content, sender)
+    if (ADD_TEST, ca.functor, len(ca.args), ca.neg) not in ag.plans:
+        _reply(ag, m, "untell", content)
+        return
+    # the test goal goes to the +?g plans in an intention of its own, as the kqml plan's ?CA
+    it = ag._new_intention()
+    fr = Frame(_ask_plan(), {}, Struct("kqml_received", (atom(sender), atom("askOne"), content)))
+    fr.act = (m, ca)
+    it.stack.append(fr)
+    it.state = SUSPENDED
+    ag.events.append(Event(ADD_TEST, ca, it))
+
+
+def _answer_ask_all(ag: Agent, m: Message) -> None:
+    """Jason's kqmlPlans.asl askAll: every ``Content[source(S)]``, its own beliefs without the
+    source, the others with theirs."""
+    content = m.content
+    out = []
+    if type(content) is Struct:
+        content = resolve_fresh(content, {})
+        v = Var("AGS")
+        tmpl = Struct(content.functor, content.args, merge_annots(content.annots, (Struct("source", (v,)),)),
+                      content.neg)
+        try:
+            s: dict = {}
+            for _ in to_query(tmpl, ag.internal_actions).solve(ag, s, []):
+                t = resolve(tmpl, s)
+                if s.get(v) == SELF:
+                    t = _without_sources(t)
+                out.append(t)
+        except (Pending, AslError) as exc:
+            ag.warn(f"[{ag.name}] could not answer askAll {to_str(content)} from {m.sender}: {exc}")
+            out = []
+    _reply(ag, m, "tell", tuple(out))
+
+
+class AskReplyOp(Op):
+    """The end of an askOne answered by a +?g plan: send the instantiated question back."""
+
+    __slots__ = ()
+
+    def __init__(self) -> None:
+        self.term = None
+        self.loc = None
+
+    def run(self, ag, it, fr):
+        m, ca = fr.act
+        fr.act = None
+        _reply(ag, m, "tell", _without_sources(resolve(ca, fr.scope)))
+        fr.pc += 1
+
+
+def ask_failed(ag: Agent, it, f) -> bool:
+    """An intention answering an askOne failed: untell (test_goal_failed), else Jason's
+    kqmlError plan prints the error and the asker gets no answer. True when ``it`` was one."""
+    if not it.stack or it.stack[0].plan is not _ASK[0]:
+        return False
+    fr = it.stack[0]
+    m, ca = fr.act if fr.act is not None else (None, None)
+    if m is not None:
+        if f.error == "test_goal_failed":
+            _reply(ag, m, "untell", m.content)
+        else:
+            ag.out(f"[{ag.name}] Communication error -- {f.error}: {f.message}")
+    ag._drop_quiet(it)
+    return True
+
+
+_ASK: list = [None]
+
+
+def _ask_plan() -> Plan:
+    p = _ASK[0]
+    if p is None:
+        head = Struct("kqml_received", (Var("S"), atom("askOne"), Var("C")))
+        p = _ASK[0] = Plan(None, ADD_ACH, head, None, (_TestPlaceholder(), AskReplyOp()), None,
+                           "+!kqml_received(S, askOne, C) <- ?C; (answer)")
+    return p
+
+
+class _TestPlaceholder(Op):
+    """Stands for the ``?CA`` the intention is suspended on (never run)."""
+
+    __slots__ = ()
+
+    def __init__(self) -> None:
+        self.term = None
+        self.loc = None
+
+    def run(self, ag, it, fr):  # pragma: no cover - the frame starts suspended on the test goal
+        fr.pc += 1

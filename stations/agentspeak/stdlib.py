@@ -206,6 +206,7 @@ def ia_send(ag, it, s, trail, args):
         raise Fail("ia_failed", f"unknown performative {perf}")
     content = resolve(args[2], s)
     names = [_name(r) for r in receivers] if type(receivers) is tuple else [_name(receivers)]
+    names = [ag.name if n == "self" else n for n in names]  # Jason: self is the agent itself
     asking = perf in ("askOne", "askAll", "askHow") and len(args) >= 4 and it is not None
     for name in names:
         msg_id = ag.next_msg_id()
@@ -222,6 +223,7 @@ def ia_send(ag, it, s, trail, args):
             w = Wait("reply", None, deadline)
             w.answer = args[3]
             w.scope = s
+            w.trigger = perf  # which ask: an untell answers an askOne with false
             w.msg_id = msg_id
             ag._wait(it, w)
             if deadline is None:

@@ -223,7 +223,7 @@ def test_transport_messages_carry_ids() -> None:
     for _ in range(20):
         a.step()
         b.step()
-    assert out == ["[a] v(7)"]
+    assert out == ["[a] v(7)[source(b)]"]  # Jason adds the source to the answer
     ask, reply = tr.log
     assert (ask.performative, ask.sender, ask.receiver, ask.in_reply_to) == ("askOne", "a", "b", None)
     assert (reply.performative, reply.sender, reply.receiver) == ("tell", "b", "a")
