@@ -175,8 +175,9 @@ def engine_figures(quick: bool) -> dict[str, Any]:
     return out
 
 
-def over_zenoh(queries: list[dict]) -> dict[str, Any]:
-    """The same queries through a router and a `geobdi geometry` process: cold pass, then warm pass."""
+def over_zenoh(queries: list[dict], mode: str = "peer") -> dict[str, Any]:
+    """The same queries to a `geobdi geometry` process over Zenoh (`mode` peer: direct, found through a
+    router; client: every message through the router): cold pass, then warm pass."""
     import tempfile
 
     from bus.config import BusOptions
@@ -191,9 +192,10 @@ def over_zenoh(queries: list[dict]) -> dict[str, Any]:
     with ProcessGroup(log_dir=Path(tempfile.mkdtemp(prefix="bench-geometry-"))) as group:
         group.start("router", geobdi_command("router", "--listen", endpoint))
         wait_for_port(port, 15)
-        group.start("geometry", geobdi_command("geometry", "--connect", endpoint, "--cell", "bench",
+        # Peers that find each other through the router talk directly, as stations on one host do.
+        group.start("geometry", geobdi_command("geometry", "--connect", endpoint, "--cell", "bench", "--mode", mode,
                                                "--speed-factor", "1000", "--seed", "0"))
-        with open_session(BusOptions(cell="bench", connect=(endpoint,))) as session:
+        with open_session(BusOptions(cell="bench", connect=(endpoint,), mode=mode)) as session:
             wait_for_roles(session, "bench", [("geometry", "server")], timeout_s=60)
             bus = Bus(session, "bench")
             client = GeometryClient(bus, requester="bench")
@@ -234,10 +236,13 @@ def run(quick: bool = False) -> dict[str, Any]:
         "engine": engine_figures(quick),
         "physical_floor_us": {"fcl_box_box": 0.44, "pinocchio_fk": 0.5},
     }
-    remote = over_zenoh(queries)
+    remote = over_zenoh(queries, "peer")
     ratio = overhead(warm, remote["int_warm_ik"])
     result["over_zenoh"] = remote
     result["zenoh_overhead_p50_ratio"] = ratio
+    via_router = over_zenoh(queries, "client")
+    result["over_zenoh_via_router"] = via_router
+    result["zenoh_overhead_p50_ratio_via_router"] = overhead(warm, via_router["int_warm_ik"])
     result["targets"].update({
         "zenoh_overhead_p50_ratio_target": 1.15,
         "zenoh_overhead_p50_ratio_met": all(v is not None and v <= 1.15 for v in ratio.values()),

@@ -33,6 +33,8 @@ class Service(Protocol):
 
     def handle(self, request: dict[str, Any]) -> dict[str, Any]: ...
 
+    def may_wait(self, request: dict[str, Any]) -> bool: ...
+
 
 class GeometryServer:
     """Serves one cell's geometry queries; `setup()` declares, `shutdown()` undeclares."""
@@ -79,6 +81,11 @@ class GeometryServer:
                 self.bad += 1
             log.warning("%s", exc)
             self._reply(query, {"ok": False, "error": str(exc)}, {"undecodable": True}, received_ns)
+            return
+        if not self._service.may_wait(request):
+            # Short requests while no arm is busy: served right here on zenoh's callback thread, since a
+            # hand-off to the pool costs a thread switch (~0.1 ms) and Python planning holds the GIL anyway.
+            self._serve(query, request, received_ns)
             return
         assert self._pool is not None
         self._pool.submit(self._serve, query, request, received_ns)

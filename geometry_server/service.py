@@ -132,6 +132,13 @@ class GeometryService:
         return int.from_bytes(hashlib.blake2b(text.encode(), digest_size=8).digest(), "little") % 2_147_483_000
 
     # ---- INT and act ------------------------------------------------------------------------------
+    def may_wait(self, request: dict[str, Any]) -> bool:
+        """Whether serving `request` now could wait for a motion or a world change (the Zenoh server
+        serves the others on its receiving thread, which saves a thread hand-off per query)."""
+        if request.get("kind") not in ("int", "facts", "world", "describe"):
+            return True
+        return any(lock.locked() for lock in self._arm_locks.values())
+
     def _task(self, req: dict, world: World | None = None):
         pred = req.get("pred")
         if not isinstance(pred, str) or not pred:
