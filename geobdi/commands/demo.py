@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from bus.presence import PresenceWatch
     from bus.recorder import default_output
     from bus.session import Bus, open_session
-    from geobdi.commands.log import _info
+    from geobdi.commands.log import print_info
     from geobdi.supervise import ProcessGroup, free_port, geobdi_command, wait_for_port
     from geometry_server.client import GeometryClient
 
@@ -91,4 +91,4 @@ def run(args: argparse.Namespace) -> int:
         group.stop("recorder")
         print(group.output("recorder").strip())
     print()
-    return _info(argparse.Namespace(file=out, json=False))
+    return print_info(out)

@@ -36,10 +36,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _info(args: argparse.Namespace) -> int:
+    return print_info(args.file, as_json=args.json)
+
+
+def print_info(path: Path, *, as_json: bool = False) -> int:
+    """Print what `log info` prints of a recording."""
     from bus.logfile import info
 
-    summary = info(args.file)
-    if args.json:
+    summary = info(path)
+    if as_json:
         print(json.dumps(summary.to_json(), sort_keys=True))
         return 0
     dur = summary.duration_s
