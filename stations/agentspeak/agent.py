@@ -811,7 +811,6 @@ class Agent:
             else:
                 undo(s, trail, 0)
                 return
-            lit = Struct(t.functor, args, remove, t.neg)
         else:
             pattern = annots if annots else ANNOTS_SELF
             for cand in self.bb.candidates(key, args[0] if args else None):
@@ -826,11 +825,12 @@ class Agent:
                 undo(s, trail, 0)
             if b is None:
                 return
-            lit = resolve(Struct(t.functor, args, pattern, t.neg), s)
-            remove = lit.annots
+            remove = resolve_annots(pattern, s)
         undo(s, trail, 0)
-        if self.bb.remove_exact(b, remove) is not None:
-            self._bel_event(DEL_BEL, lit)
+        # all of ``remove`` is in the belief: what remove_exact gives back is the literal as written
+        removed = self.bb.remove_exact(b, remove)
+        if removed is not None:
+            self._bel_event(DEL_BEL, removed)
 
     # -- actions, messages, goals: see actions.py, messages.py, goals.py --------------------------
     def _action(self, it: Intention, fr: Frame, op) -> None:

@@ -46,7 +46,9 @@ def _without_sources(t: Struct) -> Struct:
 
 def handle(ag: Agent, m: Message) -> None:
     """Handle one message: a reply to a waiting ask, or a performative (see docs/agentspeak.md)."""
-    sender = "self" if m.sender == ag.name else m.sender  # Jason: a message from oneself is source(self)
+    sender = m.sender
+    if sender == ag.name:
+        sender = "self"  # Jason: a message from oneself is source(self)
     if m.in_reply_to is not None:
         it = ag._reply_waiters.pop(m.in_reply_to, None)
         if it is not None:
@@ -63,6 +65,13 @@ def handle(ag: Agent, m: Message) -> None:
     perf = m.performative
     content = m.content
     if perf == "tell":
+        if type(content) is Struct and not content.annots:  # the common case, fast
+            if content.args or content.functor != "false":
+                added = ag.bb.add(Struct(content.functor, content.args,
+                                         ANNOTS_SELF if sender == "self" else source_annots(sender), content.neg))
+                if added is not None:
+                    ag._bel_event(ADD_BEL, added)
+            return
         items = content if type(content) is tuple else (content,)
         for c in items:
             if type(c) is Struct and not (c.functor == "false" and not c.args):
@@ -92,7 +101,12 @@ def handle(ag: Agent, m: Message) -> None:
                     ag._bel_event(DEL_BEL, removed)
     elif perf == "achieve":
         if type(content) is Struct:
-            ag.events.append(Event(ADD_ACH, nested_source(content, sender), None))
+            if not content.annots:
+                g = Struct(content.functor, content.args,
+                           ANNOTS_SELF if sender == "self" else source_annots(sender), content.neg)
+            else:
+                g = nested_source(content, sender)
+            ag.events.append(Event(ADD_ACH, g, None))
     elif perf == "unachieve":
         if type(content) is Struct:
             ag.drop_desire(content)

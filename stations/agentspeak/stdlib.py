@@ -205,8 +205,12 @@ def ia_send(ag, it, s, trail, args):
     if perf not in PERFORMATIVES:
         raise Fail("ia_failed", f"unknown performative {perf}")
     content = resolve(args[2], s)
-    names = [_name(r) for r in receivers] if type(receivers) is tuple else [_name(receivers)]
-    names = [ag.name if n == "self" else n for n in names]  # Jason: self is the agent itself
+    if type(receivers) is tuple:
+        names = [_name(r) for r in receivers]
+        names = [ag.name if n == "self" else n for n in names]  # Jason: self is the agent itself
+    else:
+        n = _name(receivers)
+        names = (ag.name if n == "self" else n,)
     asking = perf in ("askOne", "askAll", "askHow") and len(args) >= 4 and it is not None
     for name in names:
         msg_id = ag.next_msg_id()
