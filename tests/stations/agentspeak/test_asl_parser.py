@@ -24,6 +24,10 @@ BAD = [
     ("+!g <- else { x }.", 1, 8, "'else' without a matching 'if'"),
     ("@ +!z.", 1, 3, "expected a plan label after '@'"),
     ("+!g <- .print(", 1, 15, "found end of file"),
+    # at the end of file the error points just after the last token, on its line
+    ("ok.\nx :- y\n\n", 2, 7, "expected '.' at the end of a rule, found end of file"),
+    ("p(1)[a", 1, 7, "expected ']' to close the annotations, found end of file"),
+    ("p(1)[a | f(x)].", 1, 8, "the tail of annotations must be a variable or a list"),
     ("+!g <- if x { y }.", 1, 11, "expected '(' after 'if'"),
     ("+!g <- while (x) y.", 1, 18, "expected '{' to open a block"),
     ("+!g <- if (x) { y .", 1, 19, "expected '}' to close the block"),
