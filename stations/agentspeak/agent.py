@@ -336,7 +336,7 @@ class Agent:
         key = ev.key
         plans = self.plans.get(key if key is not None else (ev.kind, lit.functor, len(lit.args), lit.neg))
         if not plans:
-            if ev.kind == ADD_ACH or ev.kind == ADD_TEST:
+            if ev.kind != ADD_BEL and ev.kind != DEL_BEL:
                 self._fail_event(ev, "no_relevant", f"no relevant plan for {ev.kind}{to_str(lit.without_annots())}")
             return
         self._eval_cache = ev.cache

@@ -134,3 +134,11 @@ def fail_goal(ag: Agent, goal: Struct) -> None:
         else:
             ag._drop(it, f"[{ag.name}] goal !{to_str(lit.without_annots())} failed by .fail_goal "
                          f"and no plan handles it; intention {it.id} dropped")
+    # a +!g still in the event queue becomes -!g (Jason's dropInEvent)
+    if any(ev.kind == ADD_ACH for ev in ag.events):
+        keep = deque()
+        for ev in ag.events:
+            if ev.kind == ADD_ACH and unify(goal, ev.lit, {}, None):
+                ev = Event(DEL_ACH, ev.lit, ev.intention, handles=None)
+            keep.append(ev)
+        ag.events = keep
