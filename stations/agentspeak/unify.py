@@ -6,6 +6,7 @@ trail list, records each bound variable so a caller can undo to a mark (``undo``
 
 from __future__ import annotations
 
+import itertools
 import math
 
 from stations.agentspeak.errors import AslEvalError
@@ -429,12 +430,32 @@ def annots_solutions(pa: tuple, ba: tuple, s: dict, trail: list, i: int = 0):
 
 
 def _annots_solutions(pa: tuple, ba: tuple, s: dict, trail: list, i: int):
-    if i == len(pa):
-        yield None
+    if len(pa) == 1:
+        x = pa[0]
+        for y in ba:
+            mark = len(trail)
+            if unify(x, y, s, trail):
+                yield None
+            undo(s, trail, mark)
         return
-    x = pa[i]
-    for y in ba:
+    # Jason's Literal.logicalConsequence: each subset of as many annotations (distinct ones, in
+    # order) is tried, each pattern annotation taking the first unused one it unifies with
+    for sub in itertools.combinations(ba, len(pa)):
         mark = len(trail)
-        if unify(x, y, s, trail):
-            yield from _annots_solutions(pa, ba, s, trail, i + 1)
+        used = [False] * len(sub)
+        ok = True
+        for x in pa:
+            for j, y in enumerate(sub):
+                if used[j]:
+                    continue
+                m2 = len(trail)
+                if unify(x, y, s, trail):
+                    used[j] = True
+                    break
+                undo(s, trail, m2)
+            else:
+                ok = False
+                break
+        if ok:
+            yield None
         undo(s, trail, mark)

@@ -12,6 +12,8 @@ p(1)[a, b, source(bob)].
     ?p(1)[H|T]; .print(H, " ", T);
     for (p(1)[source(S)|R]) { .print("source ", S, " others ", R) };
     +p(1)[new]; .findall(C, p(1)[C], Lp); .print(Lp);
+    // several annotation variables: subsets of distinct annotations, in order (as Jason)
+    .findall(X1-Y1, s(1)[X1, Y1], Ls); .print(Ls);
     !g(1).
 +!g(X) : false.
 -!g(X)[A|B] <- .print("first ", A).
