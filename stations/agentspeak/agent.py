@@ -642,20 +642,36 @@ class Agent:
             self.warn(self._failure_text(f, None))
             return
         stack = it.stack
-        # Jason's Intention.findEventForFailure: from the top, the first frame whose trigger has
-        # a relevant deletion plan; only a goal addition there gives an event. A -!g frame stops
-        # the search (it has a -!g plan: itself), so a failure in a failure handler drops the intention.
-        for i in range(len(stack) - 1, -1, -1):
+        # Jason 3's Intention.findEventForFailure: from the top, the first frame whose trigger
+        # has a relevant deletion plan gets its -! event. A failure inside a -!g plan (the top
+        # frame) first skips down past g's frames: the goal that called g may handle it.
+        start = len(stack) - 1
+        if ge is None and start >= 0 and stack[start].plan.kind in (DEL_ACH, DEL_TEST):
+            g = stack[start].event
+            pos = im = start
+            found = False
+            while pos > 0 and not found:
+                pos -= 1
+                im = pos
+                while pos > 0 and unify(stack[im].event, g, {}, None):
+                    pos -= 1
+                    im = pos
+                    found = True
+            start = im if (found or not unify(stack[im].event, g, {}, None)) else -1
+            # (start -1: g is the bottom goal; Jason 3 would post the same -!g again, forever)
+        for i in range(start, -1, -1):
             fr = stack[i]
             k = fr.plan.kind
             lit = fr.event
             dk = DELETION_OF[k]
             if (dk, lit.functor, len(lit.args), lit.neg) in self.plans:
-                if k == ADD_ACH or k == ADD_TEST:  # Jason: a goal addition (achieve or test)
+                if k == ADD_ACH or k == ADD_TEST:  # a goal addition (achieve or test)
                     fl = Struct(lit.functor, lit.args, merge_annots(lit.annots, self._error_annots(f, it)), lit.neg)
                     self.events.append(Event(dk, fl, it, handles=fr))
                     it.state = SUSPENDED
                     return
+                # a failure plan's frame, reached from a subgoal it called: Jason 3 would run
+                # that failure plan again (and loop if the subgoal fails again); we stop here
                 break
         if it.stack and it.stack[0].plan.label is None and messages.ask_failed(self, it, f):
             return

@@ -28,17 +28,15 @@ def test_section2_mov_plan_with_nav_action_rule() -> None:
 
 
 ENCAPSULATION = """
-// §4 for p = canMovGr: the goal !e_canMovGr(...) wraps INT, exec(), post() and Φ⊤/Φ⊥.
-// As in Jason, a failure inside a -!g plan drops the intention; so -!e_p ends normally and the
-// caller tests Φ⊤'s fact (?reachable), which fails into -!fetch when the move was not possible.
+// §4 for p = canMovGr: the goal !e_canMovGr(...) wraps INT, exec(), post() and Φ⊤/Φ⊥
 @e1[atomic] +!e_canMovGr(K, G, C, P) : true <- actSucc_canMovGr(K, G, C, P).
-@e2[atomic] -!e_canMovGr(K, G, C, P) : true <- actFail_canMovGr(K, G, C, P).
+@e2[atomic] -!e_canMovGr(K, G, C, P) : true <- actFail_canMovGr(K, G, C, P); .fail.
 action actSucc_canMovGr(K, G, C, P) : INT(canMovGr, K, G, C, P) <- exec(); post(); +reachable(K, G, P).
 action actFail_canMovGr(K, G, C, P) : not INT(canMovGr, K, G, C, P) <- post(); -reachable(K, G, P).
 
 !fetch.
 !tick.
-+!fetch <- !e_canMovGr(k1, gr1, curr, pc); ?reachable(k1, gr1, pc); .print("fetched pc").
++!fetch <- !e_canMovGr(k1, gr1, curr, pc); .print("fetched pc").
 -!fetch <- .findall(F, obsAll(F, canMovGr, k1, gr1), L); .print("cannot fetch pc, obstructed by ", L).
 +!tick <- .print(tick1); .print(tick2).
 """

@@ -1,7 +1,7 @@
-// as Jason's Intention.findEventForFailure: a failure inside a -!g plan stops the search at the
-// -!g frame (it is not a goal addition), so -!start does not run and the intention is dropped
+// a -!g plan that fails passes the failure to the goal that called g (Jason 3); the paper's
+// "the goal still fails after -!e_p" is written this way
 !start.
 +!start <- !g; .print("not printed").
 +!g <- .print("in g"); .fail.
 -!g <- .print("handling g"); .fail(error(still_failing)).
--!start[error(E)] <- .print("not printed either: ", E).
+-!start[error(E)] <- .print("start failed too: ", E).
