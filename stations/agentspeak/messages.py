@@ -8,8 +8,8 @@ from stations.agentspeak.errors import AslError, UnknownAgent
 from stations.agentspeak.intentions import SUSPENDED, Event, Frame
 from stations.agentspeak.plans import ADD_ACH, ADD_BEL, ADD_TEST, DEL_BEL, Op, Plan, compile_plan
 from stations.agentspeak.query import Pending, first_solution, to_query
-from stations.agentspeak.terms import (ANNOTS_SELF, FALSE, SELF, PlanTerm, Struct, Var, atom, has_source,
-                                       merge_annots, sort_annots, source_annots, to_str)
+from stations.agentspeak.terms import (ANNOT_TAIL, ANNOTS_SELF, FALSE, SOURCE_SELF, PlanTerm, Struct, Var, atom,
+                                       has_source, merge_annots, sort_annots, source_annots, to_str)
 from stations.agentspeak.transport import Message
 from stations.agentspeak.unify import resolve, resolve_fresh, unify
 
@@ -152,28 +152,32 @@ def _reply(ag: Agent, m: Message, perf: str, content) -> None:
         ag.warn(f"[{ag.name}] cannot answer unknown agent '{m.sender}'")
 
 
+def _bel_no_source_self(ag: Agent, content: Struct):
+    """Jason 3's ``kqml::bel_no_source_self``: each belief (or rule) matching
+    ``Content[|LA]``, answered as ``F(Args)[LA without source(self)]``."""
+    la = Var("LA")
+    pattern = Struct(content.functor, content.args, content.annots + (Struct(ANNOT_TAIL, (la,)),), content.neg)
+    s: dict = {}
+    for _ in to_query(pattern, ag.internal_actions).solve(ag, s, []):
+        annots = resolve(la, s)
+        if type(annots) is not tuple:  # a rule's answer has no annotations of its own
+            annots = ()
+        args = tuple([resolve(a, s) for a in content.args])
+        yield Struct(content.functor, args, tuple([a for a in annots if a != SOURCE_SELF]), content.neg)
+
+
 def _answer_ask_one(ag: Agent, m: Message, sender: str) -> None:
-    """Jason's kqmlPlans.asl askOne: a belief of its own (answered as asked), else one from a
-    source (answered with that source), else the test goal ``?Content[source(Sender)]`` with
-    its +?g plans; untell when there is no answer."""
+    """Jason 3's kqmlPlans.asl askOne: a matching belief (or rule) is answered with its own
+    annotations but source(self); else the test goal ``?Content[source(Sender)]`` is tried with
+    the agent's +?g plans; untell when there is no answer."""
     content = m.content
     if type(content) is not Struct:
         _reply(ag, m, "untell", content)
         return
     content = resolve_fresh(content, {})  # the asker's variables are not ours
     try:
-        s: dict = {}
-        own = _without_sources(content)
-        q = to_query(Struct(own.functor, own.args, merge_annots(own.annots, ANNOTS_SELF), own.neg),
-                     ag.internal_actions)
-        if first_solution(q, ag, s, []):
-            _reply(ag, m, "tell", resolve(content, s))
-            return
-        s = {}
-        from_other = Struct(content.functor, content.args,
-                            merge_annots(content.annots, (Struct("source", (Var("AGS"),)),)), content.neg)
-        if first_solution(to_query(from_other, ag.internal_actions), ag, s, []):
-            _reply(ag, m, "tell", resolve(from_other, s))
+        for ans in _bel_no_source_self(ag, content):
+            _reply(ag, m, "tell", ans)
             return
     except (Pending, AslError) as exc:
         ag.warn(f"[{ag.name}] could not answer askOne {to_str(content)} from {m.sender}: {exc}")
@@ -193,22 +197,13 @@ def _answer_ask_one(ag: Agent, m: Message, sender: str) -> None:
 
 
 def _answer_ask_all(ag: Agent, m: Message) -> None:
-    """Jason's kqmlPlans.asl askAll: every ``Content[source(S)]``, its own beliefs without the
-    source, the others with theirs."""
+    """Jason 3's kqmlPlans.asl askAll: the list of every answer of ``bel_no_source_self``."""
     content = m.content
     out = []
     if type(content) is Struct:
         content = resolve_fresh(content, {})
-        v = Var("AGS")
-        tmpl = Struct(content.functor, content.args, merge_annots(content.annots, (Struct("source", (v,)),)),
-                      content.neg)
         try:
-            s: dict = {}
-            for _ in to_query(tmpl, ag.internal_actions).solve(ag, s, []):
-                t = resolve(tmpl, s)
-                if s.get(v) == SELF:
-                    t = _without_sources(t)
-                out.append(t)
+            out = list(_bel_no_source_self(ag, content))
         except (Pending, AslError) as exc:
             ag.warn(f"[{ag.name}] could not answer askAll {to_str(content)} from {m.sender}: {exc}")
             out = []

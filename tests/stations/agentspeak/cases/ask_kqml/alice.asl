@@ -1,5 +1,6 @@
-// askOne/askAll as Jason's kqmlPlans.asl: answers get source(bob); askOne tries bob's own
-// beliefs, then beliefs from others, then bob's +?g plans; untell (false) when none answers.
+// askOne/askAll as Jason 3's kqmlPlans.asl: a matching belief is answered with its annotations
+// but source(self) (kqml::bel_no_source_self), else bob's +?g plans answer askOne; untell
+// (false) when none does; the asker adds source(bob), nesting sources already there.
 // .send(self, ...) reaches the agent itself, as source(self)
 !start.
 +!start <-
