@@ -391,6 +391,13 @@ class Parser:
         if self.is_p("]"):
             self.advance()
             return ()
+        if self.is_p("|"):  # p[|T]: all the annotations in T
+            bar = self.advance()
+            tail = self.logand()
+            if type(tail) is not Var:
+                raise self.error(bar, "the tail of annotations must be a variable or a list")
+            self.expect_p("]", "to close the annotations")
+            return (Struct(ANNOT_TAIL, (tail,)),)
         # '|' separates the tail, as in a list; a disjunction needs parentheses
         items = [self.logand()]
         while self.is_p(","):

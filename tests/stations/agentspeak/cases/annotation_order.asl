@@ -10,6 +10,7 @@ p(1)[a, b, source(bob)].
     .print(p(1)[source(z), b, 2, "s", f(1), a, a]);
     .findall(B, b(1)[B], Lb); .print(Lb);
     ?p(1)[H|T]; .print(H, " ", T);
+    ?p(1)[|All]; .print(All);
     for (p(1)[source(S)|R]) { .print("source ", S, " others ", R) };
     +p(1)[new]; .findall(C, p(1)[C], Lp); .print(Lp);
     // several annotation variables: subsets of distinct annotations, in order (as Jason)
