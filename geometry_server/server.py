@@ -122,7 +122,8 @@ class GeometryServer:
         done_ns = self._clock_ns()
         with self._lock:
             self.served += 1
-        audit = GeometryAudit(request=_plain(request), reply=_plain(codec_data(message)),
+        # msgpack packs the nested lists and tuples itself; the codec's hook turns numpy values into lists.
+        audit = GeometryAudit(request=request, reply=codec_data(message),
                               served_ns=done_ns, duration_ns=done_ns - received_ns)
         self._bus.put(self._audit_key, audit)
 
@@ -142,13 +143,3 @@ class GeometryServer:
 def codec_data(message: Any) -> dict[str, Any]:
     """A message's fields as a plain map."""
     return {f.name: getattr(message, f.name) for f in dataclasses.fields(message)}
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    return value
