@@ -175,9 +175,13 @@ def engine_figures(quick: bool) -> dict[str, Any]:
     return out
 
 
-def over_zenoh(queries: list[dict], mode: str = "peer") -> dict[str, Any]:
+def over_zenoh(queries: list[dict], mode: str = "peer", paired: GeometryService | None = None) -> dict[str, Any]:
     """The same queries to a `geobdi geometry` process over Zenoh (`mode` peer: direct, found through a
-    router; client: every message through the router): cold pass, then warm pass."""
+    router; client: every message through the router): cold pass, then warm pass.
+
+    With `paired` (a fresh in-process service of the same cell and seed), the warm pass alternates
+    in-process and remote for each query, so that the machine's drift (a shared 2-core VM) weighs on
+    both sides alike; the ratio of those two is the overhead figure."""
     import tempfile
 
     from bus.config import BusOptions
@@ -205,9 +209,33 @@ def over_zenoh(queries: list[dict], mode: str = "peer") -> dict[str, Any]:
                 return {"ok": r.ok, "facts": list(r.facts), "error": r.error, "extra": r.extra}
 
             cold = run_queries(ask, queries)
-            warm = run_queries(ask, queries)
+            if paired is None:
+                warm = run_queries(ask, queries)
+                bus.close()
+                return {"int_cold_ik": cold, "int_warm_ik": warm}
+            run_queries(paired.handle, queries)  # its cold pass
+            local: list[dict] = []
+            remote: list[dict] = []
+            for i, q in enumerate(queries * 2):
+                order = ((paired.handle, local), (ask, remote)) if i % 2 == 0 else ((ask, remote), (paired.handle, local))
+                for fn, sink in order:
+                    sink.append(run_queries(fn, [q]))
             bus.close()
-    return {"int_cold_ik": cold, "int_warm_ik": warm}
+    merged_local, merged_remote = _merge(local), _merge(remote)
+    return {"int_cold_ik": cold, "int_warm_ik": merged_remote, "paired_in_process": merged_local,
+            "paired_ratio_p50": overhead(merged_local, merged_remote)}
+
+
+def _merge(single_runs: list[dict]) -> dict[str, Any]:
+    """Per-predicate statistics over many one-query runs (as run_queries reports them)."""
+    lat: dict[str, list[float]] = {}
+    ok: dict[str, list[bool]] = {}
+    for run in single_runs:
+        for key, st in run.items():
+            lat.setdefault(key, []).append(st["latency_ms"]["p50"])
+            ok.setdefault(key, []).append(st["success_rate"] == 1.0)
+    return {k: {"queries": len(v), "success_rate": sum(ok[k]) / len(ok[k]), "latency_ms": summary_ms(v)}
+            for k, v in lat.items()}
 
 
 def run(quick: bool = False) -> dict[str, Any]:
@@ -236,10 +264,11 @@ def run(quick: bool = False) -> dict[str, Any]:
         "engine": engine_figures(quick),
         "physical_floor_us": {"fcl_box_box": 0.44, "pinocchio_fk": 0.5},
     }
-    remote = over_zenoh(queries, "peer")
-    ratio = overhead(warm, remote["int_warm_ik"])
+    remote = over_zenoh(queries, "peer", paired=GeometryService.from_config(None, seed=0, speed_factor=1000.0))
+    ratio = remote["paired_ratio_p50"]
     result["over_zenoh"] = remote
     result["zenoh_overhead_p50_ratio"] = ratio
+    result["zenoh_overhead_p50_ratio_separate_runs"] = overhead(warm, remote["int_warm_ik"])
     via_router = over_zenoh(queries, "client")
     result["over_zenoh_via_router"] = via_router
     result["zenoh_overhead_p50_ratio_via_router"] = overhead(warm, via_router["int_warm_ik"])
