@@ -216,7 +216,7 @@ def over_zenoh(queries: list[dict], mode: str = "peer", paired: GeometryService 
             run_queries(paired.handle, queries)  # its cold pass
             local: list[dict] = []
             remote: list[dict] = []
-            for i, q in enumerate(queries * 3):
+            for i, q in enumerate(queries * 5):
                 order = ((paired.handle, local), (ask, remote)) if i % 2 == 0 else ((ask, remote), (paired.handle, local))
                 for fn, sink in order:
                     sink.append(run_queries(fn, [q]))
