@@ -37,7 +37,11 @@ class GeometryClient:
         self._requester = requester
 
     def ask_async(self, request: GeometryRequest, timeout_s: float | None = None) -> Future[GeometryReply]:
-        """Send `request`; the future resolves to the reply, or fails with GeometryUnavailable/BusTimeout."""
+        """Send `request`; the future resolves to the reply, or fails with GeometryUnavailable/BusTimeout.
+
+        The future is completed on zenoh's network thread, so callbacks added to it run there: keep
+        them short (wake the agent's loop, set an event) and never block in them on another query.
+        """
         if timeout_s is None:
             timeout_s = ACT_TIMEOUT_S if request.kind == "act" else DEFAULT_TIMEOUT_S
         if self._requester and not request.requester:
