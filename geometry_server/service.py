@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import math
-import re
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -37,6 +35,7 @@ from geometry_server.interface import Interface, IntResult
 from geometry_server.motion import Clock, RealClock, SweptVolume, arm_geometry, run_motion, world_state
 from geometry_server.shapes import Shape
 from geometry_server.smp import QueryError, parse_task
+from geometry_server import requests as fields
 from geometry_server.planner import interpolate_path
 from geometry_server.world import World, WorldError, shape_gap_m
 
@@ -101,7 +100,7 @@ class GeometryService:
         """Serve one request; bad requests get an error reply naming the problem."""
         t0 = time.perf_counter()
         try:
-            req = _normalise(request)
+            req = fields.normalise(request)
             kind = req.get("kind")
             if not isinstance(kind, str) or kind not in KINDS:
                 raise QueryError(f"unknown request kind {kind!r} (known: {', '.join(KINDS)})")
@@ -143,7 +142,7 @@ class GeometryService:
         pred = req.get("pred")
         if not isinstance(pred, str) or not pred:
             raise QueryError("missing 'pred' (the geometric predicate, e.g. canMov)")
-        return parse_task(self.world if world is None else world, pred, _args(req))
+        return parse_task(self.world if world is None else world, pred, fields.args_of(req))
 
     def _evaluate(self, req: dict) -> tuple[IntResult, World, list[SweptVolume]]:
         """INT on a private snapshot of the world, without holding the world lock (so motions in flight keep
@@ -201,8 +200,8 @@ class GeometryService:
         """INT, then exec SOL and post(): one atomic step for the arm (paper §4). Replies after the motion."""
         with self.world.lock:
             task = self._task(req)
-        wait_s = _number(req, "wait_s", _WAIT_TIMEOUT_S, minimum=0.0)
-        wait = _flag(req, "wait", True)
+        wait_s = fields.number(req, "wait_s", _WAIT_TIMEOUT_S, minimum=0.0)
+        wait = fields.flag(req, "wait", True)
         arm = task.arm
         waited = 0.0
         with self._arm_locks[arm]:
@@ -286,7 +285,7 @@ class GeometryService:
     # ---- facts ------------------------------------------------------------------------------------
     def _do_facts(self, req: dict) -> dict:
         pred = req.get("pred")
-        args = _args(req)
+        args = fields.args_of(req)
         if not isinstance(pred, str) or pred not in FACT_PREDICATES:
             raise QueryError(f"unknown fact predicate {pred!r} (known: att/0..2, vol/1, coll/2, near/0..2)")
         with self.world.lock:
@@ -317,7 +316,7 @@ class GeometryService:
                 return {"ok": True, "facts": [literal("near", a, b) for a, b in pairs]}
             if len(args) != 2 or args[0] == args[1]:
                 raise QueryError(f"coll takes 2 different objects, got {args}")
-            samples = _count(req, "samples", None)
+            samples = fields.count(req, "samples", None)
             rng = np.random.default_rng(self.request_seed("facts", "coll", args))
             ans = ab.coll(w, args[0], args[1], rng, samples=0)  # the proofs are cheap: no snapshot needed
             if ans.status is ab.CollStatus.UNKNOWN and samples != 0:
@@ -475,19 +474,19 @@ class GeometryService:
             kind = req["shape"]
             if kind not in ("box", "cylinder", "sphere"):
                 raise QueryError(f"'shape' must be box, cylinder or sphere, got {kind!r}")
-            size = _numbers(req, "size", None, positive=True)
+            size = fields.numbers(req, "size", None, positive=True)
             shape = Shape(kind, tuple(size))
         elif spec is not None:
             shape = spec.shape
         else:
             raise QueryError("add_body needs a 'type', an 'epc' or a 'shape' with 'size'")
-        cls = _identifier(req, "class", spec.cls if spec else "obstacle")
-        symbol_req = _identifier(req, "symbol", None)
-        name_req = _name(req, "name")
-        movable = _flag(req, "movable", True)
+        cls = fields.identifier(req, "class", spec.cls if spec else "obstacle")
+        symbol_req = fields.identifier(req, "symbol", None)
+        name_req = fields.name(req, "name")
+        movable = fields.flag(req, "movable", True)
         pose = None
         if "pose" in req:
-            pose = pose_from_list(_numbers(req, "pose", 6, what="x, y, z (m), roll, pitch, yaw (deg)"))
+            pose = pose_from_list(fields.numbers(req, "pose", 6, what="x, y, z (m), roll, pitch, yaw (deg)"))
         with self.world.lock:
             parent = None
             if "slot" in req:
@@ -533,7 +532,7 @@ class GeometryService:
     def _do_move_body(self, req: dict) -> dict:
         """Put a free body elsewhere (the transfer system moving pc). A body that still touches its parent
         there (within attach_distance_m) stays attached; otherwise it is released (~att, ~inToolRack)."""
-        target = pose_from_list(_numbers(req, "pose", 6, what="x, y, z (m), roll, pitch, yaw (deg)"))
+        target = pose_from_list(fields.numbers(req, "pose", 6, what="x, y, z (m), roll, pitch, yaw (deg)"))
         with self.world.lock:
             body = self._body_name(req.get("body"), "body")
 
@@ -588,7 +587,7 @@ class GeometryService:
                 raise QueryError(f"unknown pose {q!r} of {arm} (known: {', '.join(poses)})")
             qv = np.array(poses[q], dtype=float)
         else:
-            qv = np.array(_numbers(req, "q", 6, what="joint angles (rad) or a pose name"))
+            qv = np.array(fields.numbers(req, "q", 6, what="joint angles (rad) or a pose name"))
 
         def change() -> dict:
             a = self.world.arms[arm]
@@ -632,88 +631,6 @@ class GeometryService:
         """The motions in flight (arm -> its reservation); a copy."""
         with self.world.lock:
             return dict(self._reservations)
-
-
-# ---- request fields: one small validator each, saying what and where -------------------------------------
-_IDENT = re.compile(r"[a-z][A-Za-z0-9_]*")
-_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_./-]*")
-
-
-def _number(req: dict, field: str, default: float, *, minimum: float | None = None) -> float:
-    v = req.get(field, default)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise QueryError(f"{field!r} must be a finite number, got {v!r}")
-    if minimum is not None and v < minimum:
-        raise QueryError(f"{field!r} must be at least {minimum:g}, got {v!r}")
-    return float(v)
-
-
-def _count(req: dict, field: str, default: int | None) -> int | None:
-    v = req.get(field, default)
-    if v is None:
-        return None
-    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise QueryError(f"{field!r} must be a whole number >= 0, got {v!r}")
-    return v
-
-
-def _flag(req: dict, field: str, default: bool) -> bool:
-    v = req.get(field, default)
-    if not isinstance(v, bool):
-        raise QueryError(f"{field!r} must be true or false, got {v!r}")
-    return v
-
-
-def _numbers(req: dict, field: str, n: int | None, *, positive: bool = False, what: str = "") -> list[float]:
-    v = req.get(field)
-    count = f"{n} numbers" if n is not None else "a list of numbers"
-    desc = f"{count}: {what}" if what else count
-    if not isinstance(v, (list, tuple)) or (n is not None and len(v) != n) or not v:
-        raise QueryError(f"{field!r} must be {desc}, got {v!r}")
-    for i, x in enumerate(v):
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            raise QueryError(f"{field!r}[{i}] must be a finite number, got {x!r}")
-        if positive and not x > 0:
-            raise QueryError(f"{field!r}[{i}] must be > 0, got {x!r}")
-    return [float(x) for x in v]
-
-
-def _identifier(req: dict, field: str, default: str | None) -> str | None:
-    v = req.get(field, default)
-    if v is None or (v == "" and field == "symbol"):
-        return None
-    if not isinstance(v, str) or not _IDENT.fullmatch(v):
-        raise QueryError(f"{field!r} must be a constant: a lowercase letter, then letters, digits or '_', got {v!r}")
-    return v
-
-
-def _name(req: dict, field: str) -> str | None:
-    v = req.get(field)
-    if v is None or v == "":
-        return None
-    if not isinstance(v, str) or not _NAME.fullmatch(v):
-        raise QueryError(f"{field!r} must be a body name (letters, digits, '_', '.', '/', '-'), got {v!r}")
-    return v
-
-
-def _normalise(request: Any) -> dict:
-    if not isinstance(request, dict):
-        raise QueryError(f"a request is a map with a 'kind', got {type(request).__name__}")
-    req = dict(request)
-    params = req.pop("params", None)
-    if params is not None and not isinstance(params, dict):
-        raise QueryError(f"'params' must be a map of extra request fields, got {params!r}")
-    if isinstance(params, dict):  # the bus message carries extra fields under params
-        for k, v in params.items():
-            req.setdefault(k, v)
-    return req
-
-
-def _args(req: dict) -> list[str]:
-    args = req.get("args", [])
-    if not isinstance(args, (list, tuple)) or not all(isinstance(a, str) for a in args):
-        raise QueryError(f"'args' must be a list of constants (strings), got {args!r}")
-    return list(args)
 
 
 def _obstacles(result: IntResult) -> list[str]:
