@@ -189,12 +189,31 @@ def _field_names(cls: type) -> tuple[str, ...]:
 
 
 @functools.cache
-def _field_specs(cls: type) -> tuple[tuple[str, Any, bool, bool], ...]:
-    """(name, type hint, required, is tuple) per field; get_type_hints is slow, so once per class."""
+def _field_specs(cls: type) -> tuple[tuple[str, Any, bool, bool, frozenset[type] | None], ...]:
+    """(name, type hint, required, is tuple, accepted value types) per field, computed once per class
+    (get_type_hints is slow); the accepted types make validating a decoded value one set look-up."""
     hints = typing.get_type_hints(cls)
     return tuple((f.name, hints[f.name],
                   f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING,
-                  _is_tuple(hints[f.name])) for f in dataclasses.fields(cls))
+                  _is_tuple(hints[f.name]), _accepted(hints[f.name])) for f in dataclasses.fields(cls))
+
+
+def _accepted(hint: Any) -> frozenset[type] | None:
+    """The exact Python types msgpack may decode to for `hint`; None accepts anything."""
+    if hint is Any:
+        return None
+    origin = typing.get_origin(hint)
+    if origin in (typing.Union, types.UnionType):
+        parts = [_accepted(h) for h in typing.get_args(hint)]
+        return None if any(p is None for p in parts) else frozenset().union(*parts)
+    simple = {str: {str}, int: {int}, float: {int, float}, bool: {bool}, bytes: {bytes}, type(None): {type(None)}}
+    if hint in simple:
+        return frozenset(simple[hint])
+    if origin in (list, tuple) or hint in (list, tuple):
+        return frozenset({list, tuple})
+    if origin is dict or hint is dict:
+        return frozenset({dict})
+    return None
 
 
 _CHECKS: dict[Any, tuple[type, ...]] = {str: (str,), int: (int,), float: (int, float), bool: (bool,),
@@ -203,15 +222,14 @@ _CHECKS: dict[Any, tuple[type, ...]] = {str: (str,), int: (int,), float: (int, f
 
 def _build(mt: MessageType, key: str, body: dict[str, Any]) -> Any:
     kwargs: dict[str, Any] = {}
-    for name, hint, required, is_tuple in _field_specs(mt.cls):
+    for name, hint, required, is_tuple, accepted in _field_specs(mt.cls):
         if name not in body:
             if required:
                 raise DecodeError(key, mt.schema_name, f"missing field {name!r}")
             continue
         value = body.pop(name)
-        problem = _type_problem(hint, value)
-        if problem:
-            raise DecodeError(key, mt.schema_name, f"field {name!r}: {problem}")
+        if accepted is not None and type(value) not in accepted:
+            raise DecodeError(key, mt.schema_name, f"field {name!r}: {_type_problem(hint, value) or 'wrong type'}")
         kwargs[name] = tuple(value) if is_tuple and isinstance(value, list) else value
     # Fields we do not know come from a newer sender of the same version: ignore them, like protobuf.
     return mt.cls(**kwargs)
