@@ -62,7 +62,7 @@ class Envelope:
         """The message fields as a plain map, whatever its type."""
         if isinstance(self.message, dict):
             return self.message
-        return {f.name: getattr(self.message, f.name) for f in dataclasses.fields(self.message)}
+        return {name: getattr(self.message, name) for name in _field_names(type(self.message))}
 
 
 _BY_NAME: dict[tuple[str, int], MessageType] = {}
@@ -105,6 +105,20 @@ def registered_types() -> list[MessageType]:
 def encoding_of(cls_or_obj: Any) -> str:
     """The Zenoh encoding string of a message class or instance."""
     return message_type(cls_or_obj).encoding
+
+
+_ZENOH_ENCODINGS: dict[str, Any] = {}
+
+
+def zenoh_encoding(cls_or_obj: Any) -> Any:
+    """The (cached) zenoh.Encoding object of a message class or instance."""
+    text = message_type(cls_or_obj).encoding
+    enc = _ZENOH_ENCODINGS.get(text)
+    if enc is None:
+        import zenoh  # the codec itself does not need zenoh; only this helper does
+
+        enc = _ZENOH_ENCODINGS[text] = zenoh.Encoding(text)
+    return enc
 
 
 def encode(msg: Any, *, stamp_ns: int, seq: int) -> bytes:

@@ -69,7 +69,7 @@ class GeometryClient:
         # indirect=False: run on zenoh's network thread; the default hop through a helper thread costs
         # ~1.5 ms per reply. on_reply only decodes and resolves the future, so it never blocks that thread.
         self._bus.session.get(key, zenoh.handlers.Callback(on_reply, on_done, indirect=False), payload=payload,
-                              encoding=zenoh.Encoding(codec.encoding_of(request)), timeout=timeout_s,
+                              encoding=codec.zenoh_encoding(request), timeout=timeout_s,
                               target=zenoh.QueryTarget.BEST_MATCHING)
         return fut
 
@@ -81,7 +81,7 @@ class GeometryClient:
             request = GeometryRequest(request.kind, request.pred, request.args, self._requester, request.params)
         key = self._key
         replies = self._bus.session.get(key, payload=self._bus.encode(key, request),
-                                        encoding=zenoh.Encoding(codec.encoding_of(request)), timeout=timeout_s,
+                                        encoding=codec.zenoh_encoding(request), timeout=timeout_s,
                                         target=zenoh.QueryTarget.BEST_MATCHING)
         for reply in replies:
             return _reply_message(key, reply, timeout_s)

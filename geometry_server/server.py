@@ -114,7 +114,7 @@ class GeometryServer:
         message = GeometryReply(**fields, extra=extra)
         try:
             query.reply(self._key, self._bus.encode(self._key, message),
-                        encoding=zenoh.Encoding(codec.encoding_of(GeometryReply)))
+                        encoding=codec.zenoh_encoding(GeometryReply))
         except zenoh.ZError as exc:
             log.warning("could not reply to a query on %s: %s", self._key, exc)
         finally:
