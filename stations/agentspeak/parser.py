@@ -198,22 +198,8 @@ class Parser:
     # -- plans -------------------------------------------------------------------------------
     def plan(self) -> ast.PlanDecl:
         first = self.tok
-        label = None
-        if self.is_p("@"):
-            self.advance()
-            lt = self.tok
-            if lt.kind != "atom":
-                raise self.error(lt, f"expected a plan label after '@', found {self.describe(lt)}")
-            label = self.literal("a plan label")
-        trig = self.trigger()
-        context = None
-        if self.is_p(":"):
-            self.advance()
-            context = self.logexpr()
-        body: list = []
-        if self.is_p("<-"):
-            self.advance()
-            body = self.body(("end",))
+        label, trig, context, body = self.plan_parts(("end",))
+        if body:
             t = self.tok
             if t.kind != "end" and (t.kind in ("ia", "atom", "var") or (t.kind == "punct" and t.value in ("!", "!!", "?", "+", "-", "-+", "+>"))):
                 raise self.error(t, f"expected ';' or '.' after a body formula, found {self.describe(t)} (missing ';'?)")
@@ -552,11 +538,14 @@ class Parser:
             return Cons(tuple(items) + tail.items, tail.tail)
         return Cons(tuple(items), tail)
 
-    def plan_term(self) -> PlanTerm:
-        first = self.advance()  # '{'
+    def plan_parts(self, body_end: tuple[str, ...]) -> tuple:
+        """`[@label] trigger [: context] [<- body]`, shared by plan clauses and `{...}` plan terms."""
         label = None
         if self.is_p("@"):
             self.advance()
+            lt = self.tok
+            if lt.kind != "atom":
+                raise self.error(lt, f"expected a plan label after '@', found {self.describe(lt)}")
             label = self.literal("a plan label")
         trig = self.trigger()
         context = None
@@ -566,7 +555,12 @@ class Parser:
         body: list = []
         if self.is_p("<-"):
             self.advance()
-            body = self.body(("}",))
+            body = self.body(body_end)
+        return label, trig, context, body
+
+    def plan_term(self) -> PlanTerm:
+        first = self.advance()  # '{'
+        label, trig, context, body = self.plan_parts(("}",))
         self.expect_p("}", "to close the plan term")
         p = ast.PlanDecl(label, trig, context, body, self.loc(first))
         text = ast.plan_text(p)[:-1]
