@@ -24,6 +24,7 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bus import codec  # noqa: E402
 from geometry_server.service import GeometryService  # noqa: E402
 from geometry_server.transforms import from_xyz_rpy_deg  # noqa: E402
 
@@ -199,8 +200,12 @@ def over_zenoh(queries: list[dict], mode: str = "peer", paired: GeometryService 
         # Peers that find each other through the router talk directly, as stations on one host do.
         group.start("geometry", geobdi_command("geometry", "--connect", endpoint, "--cell", "bench", "--mode", mode,
                                                "--speed-factor", "1000", "--seed", "0"))
+        if paired is not None:
+            group.start("echo", [sys.executable, "-m", "bus.probe", "echo", "--connect", endpoint, "--cell", "bench",
+                                 "--mode", mode, "--name", "echo", "--size", "2400"])
         with open_session(BusOptions(cell="bench", connect=(endpoint,), mode=mode)) as session:
-            wait_for_roles(session, "bench", [("geometry", "server")], timeout_s=60)
+            wait_for_roles(session, "bench", [("geometry", "server")] + ([("probe", "echo")] if paired else []),
+                           timeout_s=60)
             bus = Bus(session, "bench")
             client = GeometryClient(bus, requester="bench")
 
@@ -220,10 +225,54 @@ def over_zenoh(queries: list[dict], mode: str = "peer", paired: GeometryService 
                 order = ((paired.handle, local), (ask, remote)) if i % 2 == 0 else ((ask, remote), (paired.handle, local))
                 for fn, sink in order:
                     sink.append(run_queries(fn, [q]))
+            floor = zenoh_floor(session, paired, queries * 2)
+            client.close()
             bus.close()
     merged_local, merged_remote = _merge(local), _merge(remote)
+    ratio = overhead(merged_local, merged_remote)
     return {"int_cold_ik": cold, "int_warm_ik": merged_remote, "paired_in_process": merged_local,
-            "paired_ratio_p50": overhead(merged_local, merged_remote)}
+            "paired_ratio_p50": ratio, "zenoh_floor": floor}
+
+
+def zenoh_floor(session: Any, service: GeometryService, queries: list[dict]) -> dict[str, Any]:
+    """What a Zenoh query costs with no geometry work behind it, in the pattern of the paired pass: each
+    in-process INT alternates with a query to the echo probe (bus.probe echo) that computes for as long
+    as that INT took, so both processes idle and wake as they do with the real server. The round trip
+    minus the echo's hold time is the floor under the remote INT's overhead; (in-process p50 + floor
+    p50) / in-process p50 is the ratio the transport alone would give."""
+    import zenoh
+
+    from bus import keys
+
+    querier = session.declare_querier(keys.probe("bench", "echo"), target=zenoh.QueryTarget.BEST_MATCHING, timeout=10)
+    local: dict[str, list[float]] = {}
+    floor: dict[str, list[float]] = {}
+
+    def echo(pred: str, hold_ms: float) -> None:
+        t0 = time.perf_counter_ns()
+        for reply in querier.get(parameters=f"hold_ms={hold_ms:.3f}"):
+            held = codec.decode("echo", reply.ok.payload.to_bytes(), str(reply.ok.encoding)).message.held_ns
+            floor.setdefault(pred, []).append((time.perf_counter_ns() - t0 - held) / 1e6)
+            break
+
+    last: dict[str, float] = {}
+    for i, q in enumerate(queries):
+        pred = q.get("pred") or q["kind"]
+        if i % 2:
+            echo(pred, last.get(pred, 5.0))
+        t0 = time.perf_counter()
+        service.handle(dict(q))
+        last[pred] = (time.perf_counter() - t0) * 1e3
+        local.setdefault(pred, []).append(last[pred])
+        if not i % 2:
+            echo(pred, last[pred])
+    querier.undeclare()
+    out: dict[str, Any] = {}
+    for pred, values in floor.items():
+        f50, l50 = percentile(values, 50), percentile(local[pred], 50)
+        out[pred] = {"floor_ms": summary_ms(values), "in_process_p50_ms": l50,
+                     "transport_only_ratio_p50": (l50 + f50) / l50 if l50 else None}
+    return out
 
 
 def _merge(single_runs: list[dict]) -> dict[str, Any]:
@@ -268,6 +317,8 @@ def run(quick: bool = False) -> dict[str, Any]:
     ratio = remote["paired_ratio_p50"]
     result["over_zenoh"] = remote
     result["zenoh_overhead_p50_ratio"] = ratio
+    result["zenoh_floor_ms_p50"] = {k: v["floor_ms"]["p50"] for k, v in remote["zenoh_floor"].items()}
+    result["zenoh_transport_only_ratio_p50"] = {k: v["transport_only_ratio_p50"] for k, v in remote["zenoh_floor"].items()}
     result["zenoh_overhead_p50_ratio_separate_runs"] = overhead(warm, remote["int_warm_ik"])
     via_router = over_zenoh(queries, "client")
     result["over_zenoh_via_router"] = via_router

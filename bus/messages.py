@@ -113,7 +113,8 @@ class WorldState:
 @message("Probe", 1)
 @dataclass(frozen=True, slots=True)
 class Probe:
-    """A test and benchmark message: a counter and a filler."""
+    """A test and benchmark message: a counter and a filler (and, from the echo probe, how long it held the query)."""
 
     n: int
     text: str = ""
+    held_ns: int = 0

@@ -1,12 +1,19 @@
-"""Probe traffic for the demo, tests and benchmarks: a publisher of numbered messages and a sink.
+"""Probe traffic for the demo, tests and benchmarks: a publisher of numbered messages, a sink, an echo.
 
     python -m bus.probe pub  --connect tcp/127.0.0.1:7447 --name p1 --count 1000 --rate 1000
     python -m bus.probe sink --connect tcp/127.0.0.1:7447 --keys 'cell/sim-01/**' --count 1000 --out recv.tsv
+    python -m bus.probe echo --connect tcp/127.0.0.1:7447 --name e1 --size 2400
+
+`echo` answers every query on `cell/<c>/probe/<name>` with a Probe message of about --size bytes, at
+once or, with the query parameter `hold_ms=X`, after computing for X ms (as a server computes an
+answer) and saying in `held_ns` how long it held the query. A round trip minus `held_ns` is the cost
+of a Zenoh query with no work of ours in it: the floor under any served query.
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import threading
 import time
@@ -15,7 +22,7 @@ from pathlib import Path
 import msgpack
 import zenoh
 
-from bus import keys
+from bus import codec, keys
 from bus.config import add_config_arguments, options_from_args
 from bus.messages import Probe
 from bus.presence import PresenceWatch, declare_presence
@@ -93,8 +100,47 @@ def _sink(args: argparse.Namespace) -> int:
     return 0 if (not args.count or len(lines) >= args.count) else 1
 
 
+def _echo(args: argparse.Namespace) -> int:
+    options = options_from_args(args)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    key = keys.probe(options.cell, args.name)
+    with open_session(options) as session:
+        bus = Bus(session, options.cell)
+        reply_key = zenoh.KeyExpr(key)
+        encoding = codec.zenoh_encoding(Probe)
+        filler = "x" * max(0, args.size - 20)
+        n = 0
+
+        def on_query(query: zenoh.Query) -> None:
+            nonlocal n
+            t0 = time.perf_counter_ns()
+            n += 1
+            try:
+                hold_ms = float(query.parameters.get("hold_ms") or 0)
+            except ValueError:
+                query.reply_err(f"hold_ms must be a number of milliseconds, got {query.parameters.get('hold_ms')!r}")
+                query.drop()
+                return
+            if hold_ms > 0:
+                end = t0 + int(hold_ms * 1e6)
+                while time.perf_counter_ns() < end:
+                    pass  # computing, not sleeping: the process stays on its CPU as a planning server does
+            held = time.perf_counter_ns() - t0
+            query.reply(reply_key, bus.encode(key, Probe(n, filler, held)), encoding=encoding)
+            query.drop()
+
+        queryable = session.declare_queryable(key, on_query, complete=True)
+        token = declare_presence(session, options.cell, "probe", args.name)
+        stop.wait()
+        token.undeclare()
+        queryable.undeclare()
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
-    """`pub` or `sink`."""
+    """`pub`, `sink` or `echo`."""
     parser = argparse.ArgumentParser(prog="python -m bus.probe", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="what", required=True)
@@ -118,6 +164,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--times-only", action="store_true", help="keep only receive times (the fastest subscriber)")
     p.set_defaults(_run=_sink)
+    p = sub.add_parser("echo", help="answer every query on the probe key with a Probe message, until SIGINT/SIGTERM")
+    add_config_arguments(p)
+    p.add_argument("--name", default="echo")
+    p.add_argument("--size", type=int, default=100, help="approximate reply payload bytes")
+    p.set_defaults(_run=_echo)
     args = parser.parse_args(argv)
     return args._run(args)
 

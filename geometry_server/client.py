@@ -35,6 +35,39 @@ class GeometryClient:
         self._bus = bus
         self._key = keys.geometry_int(bus.cell)
         self._requester = requester
+        self._queriers: dict[float, zenoh.Querier] = {}
+        self._lock = threading.Lock()
+
+    def _querier(self, timeout_s: float) -> zenoh.Querier:
+        """The querier for one timeout (a querier fixes its timeout), declared on first use.
+
+        A declared querier resolves the key and its route once; `session.get` does it on every call
+        (~15 us of the ~40 us a get costs here, three times that right after the process was idle)."""
+        q = self._queriers.get(timeout_s)
+        if q is None:
+            with self._lock:
+                q = self._queriers.get(timeout_s)
+                if q is None:
+                    q = self._bus.session.declare_querier(self._key, target=zenoh.QueryTarget.BEST_MATCHING,
+                                                          timeout=timeout_s)
+                    self._queriers[timeout_s] = q
+        return q
+
+    def close(self) -> None:
+        """Undeclare the queriers (closing the session does it too)."""
+        with self._lock:
+            queriers, self._queriers = list(self._queriers.values()), {}
+        for q in queriers:
+            try:
+                q.undeclare()
+            except zenoh.ZError:
+                pass  # the session is already closed
+
+    def __enter__(self) -> GeometryClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def ask_async(self, request: GeometryRequest, timeout_s: float | None = None) -> Future[GeometryReply]:
         """Send `request`; the future resolves to the reply, or fails with GeometryUnavailable/BusTimeout.
@@ -68,9 +101,8 @@ class GeometryClient:
         payload = self._bus.encode(key, request)
         # indirect=False: run on zenoh's network thread; the default hop through a helper thread costs
         # ~1.5 ms per reply. on_reply only decodes and resolves the future, so it never blocks that thread.
-        self._bus.session.get(key, zenoh.handlers.Callback(on_reply, on_done, indirect=False), payload=payload,
-                              encoding=codec.zenoh_encoding(request), timeout=timeout_s,
-                              target=zenoh.QueryTarget.BEST_MATCHING)
+        self._querier(timeout_s).get(zenoh.handlers.Callback(on_reply, on_done, indirect=False), payload=payload,
+                                     encoding=codec.zenoh_encoding(request))
         return fut
 
     def ask(self, request: GeometryRequest, timeout_s: float | None = None) -> GeometryReply:
@@ -80,9 +112,8 @@ class GeometryClient:
         if self._requester and not request.requester:
             request = GeometryRequest(request.kind, request.pred, request.args, self._requester, request.params)
         key = self._key
-        replies = self._bus.session.get(key, payload=self._bus.encode(key, request),
-                                        encoding=codec.zenoh_encoding(request), timeout=timeout_s,
-                                        target=zenoh.QueryTarget.BEST_MATCHING)
+        replies = self._querier(timeout_s).get(payload=self._bus.encode(key, request),
+                                               encoding=codec.zenoh_encoding(request))
         for reply in replies:
             return _reply_message(key, reply, timeout_s)
         raise GeometryUnavailable(key)

@@ -47,6 +47,7 @@ class GeometryServer:
         self._name = name
         self._clock_ns = clock_ns
         self._key = keys.geometry_int(bus.cell)
+        self._reply_key = zenoh.KeyExpr(self._key)  # parsed and checked once, not on every reply
         self._audit_key = keys.geometry_audit(bus.cell)
         self._world_key = keys.geometry_world(bus.cell)
         self._pool: ThreadPoolExecutor | None = None
@@ -59,8 +60,8 @@ class GeometryServer:
     def setup(self) -> GeometryServer:
         """Declare the queryable, then presence (the readiness signal)."""
         self._pool = ThreadPoolExecutor(self._workers, thread_name_prefix="geometry")
-        # indirect=False: _on_query only decodes and hands the request to the pool, so it may run on
-        # zenoh's network thread and skip the helper-thread hop (~1 ms per query otherwise).
+        # indirect (zenoh's default): queries reach _on_query on a helper thread, not on the network
+        # thread, because short requests are served right there (planning for milliseconds).
         self._queryable = self._bus.session.declare_queryable(
             self._key, zenoh.handlers.Callback(self._on_query, indirect=True), complete=True)
         self._token = declare_presence(self._bus.session, self._bus.cell, "geometry", self._name)
@@ -113,7 +114,7 @@ class GeometryServer:
         fields["facts"] = tuple(fields.get("facts", ()))
         message = GeometryReply(**fields, extra=extra)
         try:
-            query.reply(self._key, self._bus.encode(self._key, message),
+            query.reply(self._reply_key, self._bus.encode(self._key, message),
                         encoding=codec.zenoh_encoding(GeometryReply))
         except zenoh.ZError as exc:
             log.warning("could not reply to a query on %s: %s", self._key, exc)

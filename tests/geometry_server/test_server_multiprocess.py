@@ -100,15 +100,28 @@ def test_bad_payloads_get_error_replies_and_audit_holds_everything(procs, router
         assert all(a.duration_ns >= 0 for a in audits)
 
 
-def test_no_server_is_a_clear_error(router) -> None:
-    with open_session(BusOptions(cell="empty", connect=(router.endpoint,))) as s:
-        bus = Bus(s, "empty")
-        fut = GeometryClient(bus).ask_async(GeometryRequest("int", "canMov", ("k1", "curr", "gr1")), timeout_s=2)
-        try:
-            fut.result(10)
-            raise AssertionError("expected GeometryUnavailable")
-        except GeometryUnavailable as exc:
-            assert "no geometry server answers on cell/empty/geometry/int" in str(exc)
+def test_no_server_is_a_clear_error_then_a_late_server_answers(procs, router) -> None:
+    """A client made before the server exists fails clearly, then (same client, same declared querier)
+    gets answers once a server appears."""
+    with open_session(BusOptions(cell=CELL, connect=(router.endpoint,))) as s:
+        bus = Bus(s, CELL)
+        with GeometryClient(bus) as client:
+            request = GeometryRequest("int", "canMov", ("k1", "curr", "gr1"))
+            fut = client.ask_async(request, timeout_s=2)
+            try:
+                fut.result(10)
+                raise AssertionError("expected GeometryUnavailable")
+            except GeometryUnavailable as exc:
+                assert f"no geometry server answers on cell/{CELL}/geometry/int" in str(exc)
+            try:
+                client.ask(request, timeout_s=2)
+                raise AssertionError("expected GeometryUnavailable")
+            except GeometryUnavailable:
+                pass
+            _start_server(procs, router)
+            assert client.ask(request, timeout_s=2).ok is True
+            assert client.ask_async(request, timeout_s=2).result(10).ok is True
+        bus.close()
 
 
 def test_server_without_a_router_becomes_the_router(procs, monkeypatch) -> None:
