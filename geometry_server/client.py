@@ -125,12 +125,12 @@ class GeometryClient:
 
 def _reply_message(key: str, reply: zenoh.Reply, timeout_s: float) -> GeometryReply:
     """The GeometryReply in a zenoh reply, or the BusError that says why there is none."""
-    if reply.ok is None:
+    sample = reply.ok  # each access builds a new Sample object: read it once
+    if sample is None:
         err = reply.err.payload.to_bytes().decode(errors="replace") if reply.err else "error"
         if "timeout" in err.lower():
             raise BusTimeout(f"the geometry server's reply on {key}", timeout_s)
         raise BusError(f"{key}: {err}")
-    sample = reply.ok
     env = codec.decode(key, sample.payload.to_bytes(), str(sample.encoding))
     if not isinstance(env.message, GeometryReply):
         raise DecodeError(key, env.type_name, "expected a GeometryReply")

@@ -92,9 +92,10 @@ class GeometryServer:
         self._pool.submit(self._serve, query, request, received_ns)
 
     def _decode(self, query: zenoh.Query) -> dict[str, Any]:
-        if query.payload is None:
+        payload = query.payload  # each access builds a new ZBytes object: read it once
+        if payload is None:
             raise DecodeError(self._key, "", "the query has no payload (expected a GeometryRequest)")
-        env = codec.decode(self._key, query.payload.to_bytes(), str(query.encoding))
+        env = codec.decode(self._key, payload.to_bytes(), str(query.encoding))
         if not isinstance(env.message, GeometryRequest):
             raise DecodeError(self._key, env.type_name, "expected a GeometryRequest/1")
         return env.data()
