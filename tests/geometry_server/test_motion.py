@@ -52,7 +52,7 @@ def test_swept_volume_contains_the_whole_motion() -> None:
     assert not sv.hits(far)
 
 
-def test_a_reservation_blocks_plans_through_the_motion_in_flight() -> None:
+def test_a_reservation_blocks_plans_through_the_motion_in_flight(monkeypatch) -> None:
     service = GeometryService.from_config(None, seed=0)
     r = service.handle({"kind": "int", "pred": "canMov", "args": ["k1", "curr", "gr1"]})
     traj = Trajectory(tuple(np.array(q) for q in r["plan"]["waypoints"]), tuple(r["plan"]["times"]))
@@ -63,14 +63,11 @@ def test_a_reservation_blocks_plans_through_the_motion_in_flight() -> None:
     assert not r2["ok"] and "obsAll(k1,canMov,k2,gr1)[exact]" in r2["facts"]
     assert service.handle({"kind": "int", "pred": "canMov", "args": ["k2", "curr", "gr4"]})["ok"]
     # a body may not be dropped into it either (the request waits, then gives up; here: short timeout)
-    import geometry_server.service as svc
+    import geometry_server.changes as changes
 
-    old, svc._WAIT_TIMEOUT_S = svc._WAIT_TIMEOUT_S, 0.2
-    try:
-        bad = service.handle({"kind": "add_body", "name": "crate", "symbol": "crate", "shape": "box",
-                              "size": [0.1, 0.1, 0.1], "pose": [-0.15, -0.075, 0.7, 0, 0, 0]})
-    finally:
-        svc._WAIT_TIMEOUT_S = old
+    monkeypatch.setattr(changes, "WAIT_TIMEOUT_S", 0.2)
+    bad = service.handle({"kind": "add_body", "name": "crate", "symbol": "crate", "shape": "box",
+                          "size": [0.1, 0.1, 0.1], "pose": [-0.15, -0.075, 0.7, 0, 0, 0]})
     assert not bad["ok"] and "in the path of k1's motion" in bad["error"]
     assert "crate" not in service.world.symbols()
 
