@@ -9,7 +9,7 @@ import zenoh
 from bus import codec, keys
 from bus.config import BusOptions
 from bus.messages import Probe
-from bus.presence import PresenceWatch
+from bus.presence import wait_for_roles
 from bus.session import open_session
 from tests.conftest import probe_argv
 
@@ -19,11 +19,7 @@ CELL = "echo"
 def test_echo_replies_at_once_or_after_holding_and_rejects_a_bad_hold(procs, router) -> None:
     procs.start("echo", probe_argv("echo", *router.flags(CELL), "--name", "e1", "--size", "500"))
     with open_session(BusOptions(cell=CELL, connect=(router.endpoint,))) as s:
-        watch = PresenceWatch(s, CELL).setup()
-        try:
-            watch.wait_for([("probe", "e1")], timeout_s=30)
-        finally:
-            watch.shutdown()
+        wait_for_roles(s, CELL, [("probe", "e1")], timeout_s=30)
         key = keys.probe(CELL, "e1")
 
         def ask(parameters: str = "") -> tuple[zenoh.Reply, float]:
