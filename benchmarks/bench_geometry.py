@@ -24,7 +24,7 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bus import codec  # noqa: E402
+from bus import codec, keys  # noqa: E402
 from geometry_server.service import GeometryService  # noqa: E402
 from geometry_server.transforms import from_xyz_rpy_deg  # noqa: E402
 
@@ -229,9 +229,8 @@ def over_zenoh(queries: list[dict], mode: str = "peer", paired: GeometryService 
             client.close()
             bus.close()
     merged_local, merged_remote = _merge(local), _merge(remote)
-    ratio = overhead(merged_local, merged_remote)
     return {"int_cold_ik": cold, "int_warm_ik": merged_remote, "paired_in_process": merged_local,
-            "paired_ratio_p50": ratio, "zenoh_floor": floor}
+            "paired_ratio_p50": overhead(merged_local, merged_remote), "zenoh_floor": floor}
 
 
 def zenoh_floor(session: Any, service: GeometryService, queries: list[dict]) -> dict[str, Any]:
@@ -241,8 +240,6 @@ def zenoh_floor(session: Any, service: GeometryService, queries: list[dict]) -> 
     minus the echo's hold time is the floor under the remote INT's overhead; (in-process p50 + floor
     p50) / in-process p50 is the ratio the transport alone would give."""
     import zenoh
-
-    from bus import keys
 
     querier = session.declare_querier(keys.probe("bench", "echo"), target=zenoh.QueryTarget.BEST_MATCHING, timeout=10)
     local: dict[str, list[float]] = {}

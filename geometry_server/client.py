@@ -41,8 +41,8 @@ class GeometryClient:
     def _querier(self, timeout_s: float) -> zenoh.Querier:
         """The querier for one timeout (a querier fixes its timeout), declared on first use.
 
-        A declared querier resolves the key and its route once; `session.get` does it on every call
-        (~15 us of the ~40 us a get costs here, three times that right after the process was idle)."""
+        A declared querier resolves the key once; `session.get` does it on every call (measured here:
+        37 us a call instead of 50 us in a loop, 105-115 us instead of 125 us right after idling)."""
         q = self._queriers.get(timeout_s)
         if q is None:
             with self._lock:
