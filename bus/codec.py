@@ -1,7 +1,10 @@
 """msgpack codec: typed, versioned message classes and the Zenoh encoding that names them.
 
-A payload is a msgpack map of the message's fields plus two reserved entries, `_ns` (the sender's
-clock in integer nanoseconds) and `_seq` (the sender's sequence number on that key). The Zenoh
+A payload is a msgpack map: first the header — `_ns` (the sender's clock in integer nanoseconds),
+`_seq` (the sender's sequence number on that key, 1, 2, ...) and `_src` (a number that identifies the
+sending session, so a receiver can follow each sender's sequence on a key that several senders share)
+— then the message's fields. The header comes first so that a receiver can read it without decoding a
+large body. No payload may exceed MAX_PAYLOAD_BYTES. The Zenoh
 encoding is `application/msgpack;<Type>/<version>`, so a receiver knows the type before decoding.
 Payloads of unregistered types still decode, as plain maps, so the recorder and `log cat` handle
 any message.
@@ -24,6 +27,14 @@ from bus.errors import DecodeError
 MEDIA_TYPE = "application/msgpack"
 STAMP_FIELD = "_ns"
 SEQ_FIELD = "_seq"
+SOURCE_FIELD = "_src"
+HEADER_FIELDS = (STAMP_FIELD, SEQ_FIELD, SOURCE_FIELD)
+# The largest payload a geobdi process sends (4 MiB). A plan with its audit is tens of kB and a world
+# state a few kB, so anything near this is a bug or abuse; it is refused at the sender with a clear
+# error instead of being queued, copied and recorded (or silently dropped somewhere on the way).
+MAX_PAYLOAD_BYTES = 4 * 1024 * 1024
+# Below this size decoding the whole map is cheaper than reading the header entry by entry.
+_SMALL_PAYLOAD_BYTES = 512
 
 T = TypeVar("T")
 
@@ -57,6 +68,7 @@ class Envelope:
     stamp_ns: int
     seq: int
     message: Any
+    source: int = 0
 
     def data(self) -> dict[str, Any]:
         """The message fields as a plain map, whatever its type."""
@@ -121,13 +133,57 @@ def zenoh_encoding(cls_or_obj: Any) -> Any:
     return enc
 
 
-def encode(msg: Any, *, stamp_ns: int, seq: int) -> bytes:
-    """The msgpack payload of `msg` with the sender's header."""
+def encode(msg: Any, *, stamp_ns: int, seq: int, source: int = 0) -> bytes:
+    """The msgpack payload of `msg` with the sender's header first (`_src` only when `source` is set)."""
     mt = message_type(msg)  # fail early on unregistered classes
-    body = {name: getattr(msg, name) for name in _field_names(mt.cls)}
-    body[STAMP_FIELD] = stamp_ns
-    body[SEQ_FIELD] = seq
+    body: dict[str, Any] = {STAMP_FIELD: stamp_ns, SEQ_FIELD: seq}
+    if source:
+        body[SOURCE_FIELD] = source
+    for name in _field_names(mt.cls):
+        body[name] = getattr(msg, name)
     return msgpack.packb(body, use_bin_type=True, default=_default)
+
+
+@dataclass(frozen=True, slots=True)
+class Header:
+    """The sender's header of a payload: its clock, its sequence number on the key, its session."""
+
+    stamp_ns: int
+    seq: int
+    source: int
+
+
+def read_header(payload: bytes) -> Header | None:
+    """The header of a msgpack message payload without decoding its body; None if it is not a msgpack map.
+
+    Missing or ill-typed header fields read as 0 (a foreign sender's map is still a message).
+    """
+    fields: dict[Any, Any]
+    try:
+        if len(payload) <= _SMALL_PAYLOAD_BYTES:
+            fields = msgpack.unpackb(payload, raw=False, strict_map_key=False)
+            if not isinstance(fields, dict):
+                return None
+        else:
+            up = msgpack.Unpacker(raw=False, strict_map_key=False, max_buffer_size=len(payload))
+            up.feed(payload)
+            n = up.read_map_header()
+            fields = {}
+            for _ in range(n):
+                k = up.unpack()
+                if k in HEADER_FIELDS:
+                    fields[k] = up.unpack()
+                    if len(fields) == len(HEADER_FIELDS):
+                        break
+                else:
+                    up.skip()
+    except Exception:  # not msgpack, not a map, truncated: the caller records it raw
+        return None
+    return Header(_uint(fields.get(STAMP_FIELD)), _uint(fields.get(SEQ_FIELD)), _uint(fields.get(SOURCE_FIELD)))
+
+
+def _uint(value: Any) -> int:
+    return value if type(value) is int and 0 <= value < 1 << 64 else 0
 
 
 def parse_encoding(encoding: str) -> tuple[str, str, int]:
@@ -156,12 +212,13 @@ def decode(key: str, payload: bytes, encoding: str) -> Envelope:
         raise DecodeError(key, name, f"expected a msgpack map, got {type(body).__name__}")
     stamp = body.pop(STAMP_FIELD, 0)
     seq = body.pop(SEQ_FIELD, 0)
-    if not isinstance(stamp, int) or not isinstance(seq, int):
-        raise DecodeError(key, name, "header fields _ns and _seq must be integers")
+    source = body.pop(SOURCE_FIELD, 0)
+    if not isinstance(stamp, int) or not isinstance(seq, int) or not isinstance(source, int):
+        raise DecodeError(key, name, "header fields _ns, _seq and _src must be integers")
     mt = _BY_NAME.get((name, version))
     if mt is None:
-        return Envelope(key, name, version, stamp, seq, body)
-    return Envelope(key, name, version, stamp, seq, _build(mt, key, body))
+        return Envelope(key, name, version, stamp, seq, body, source)
+    return Envelope(key, name, version, stamp, seq, _build(mt, key, body), source)
 
 
 def to_message(mt: MessageType, data: dict[str, Any], key: str = "") -> Any:
@@ -180,6 +237,7 @@ def json_schema(mt: MessageType) -> dict[str, Any]:
             required.append(f.name)
     props[STAMP_FIELD] = {"type": "integer", "description": "sender clock, ns"}
     props[SEQ_FIELD] = {"type": "integer", "description": "sender sequence number on this key"}
+    props[SOURCE_FIELD] = {"type": "integer", "description": "sending session (follows _seq per sender)"}
     return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": mt.schema_name,
             "type": "object", "properties": props, "required": required}
 

@@ -40,3 +40,14 @@ class DecodeError(BusError):
         self.type_name = type_name
         self.problem = problem
         super().__init__(f"{key}: payload of type {type_name or '(none)'} does not decode: {problem}")
+
+
+class PayloadTooLarge(BusError):
+    """A message is larger than the bus carries (bus.codec.MAX_PAYLOAD_BYTES); it was not sent."""
+
+    def __init__(self, key: str, size_bytes: int, limit_bytes: int) -> None:
+        self.key = key
+        self.size_bytes = size_bytes
+        self.limit_bytes = limit_bytes
+        super().__init__(f"{key}: a payload of {size_bytes} bytes is larger than the bus carries "
+                         f"({limit_bytes} bytes); not sent")

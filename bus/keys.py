@@ -15,6 +15,8 @@
 
 from __future__ import annotations
 
+import enum
+
 from bus.config import validate_cell
 
 ALIVE = "@alive"
@@ -106,3 +108,40 @@ def recell(key: str, cell: str) -> str:
     if len(parts) >= 2 and parts[0] == "cell":
         return "/".join(["cell", validate_cell(cell)] + parts[2:])
     return key
+
+
+class Traffic(enum.StrEnum):
+    """What a publisher does when a subscriber (or the router) cannot keep up."""
+
+    BLOCK = "block"
+    """Must not be lost: the publisher waits for room. A stalled subscriber can hold it up to Zenoh's
+    block limit (`transport/link/tx/queue/congestion_control/block/wait_before_close`, 5 s), after
+    which the router closes that subscriber's link; the messages it missed show as a gap and `_seq`
+    holes in the recording."""
+    DROP = "drop"
+    """The newest value supersedes the last and the sender must never wait (a PLC scan, a joint state):
+    under congestion samples are dropped; every drop shows as a `_seq` hole in the recording."""
+
+
+# (segments after cell/<c>/, with * for one segment) -> class, checked in order; the README's key table
+# says the same. Anything not listed blocks.
+TRAFFIC: tuple[tuple[tuple[str, ...], Traffic], ...] = (
+    (("agent", "*", "inbox"), Traffic.BLOCK),
+    (("agent", "*", "events"), Traffic.DROP),
+    (("plc", "*", "in"), Traffic.DROP),
+    (("plc", "*", "out"), Traffic.DROP),
+    (("geometry", "world"), Traffic.DROP),
+    (("geometry", "audit"), Traffic.BLOCK),
+    (("rfid", "*"), Traffic.BLOCK),
+    (("orders",), Traffic.BLOCK),
+    (("probe", "*"), Traffic.BLOCK),
+)
+
+
+def traffic(key: str) -> Traffic:
+    """The traffic class of a key (BLOCK for a key of no listed kind)."""
+    parts = key.split("/")[2:] if key.startswith("cell/") else []
+    for pattern, cls in TRAFFIC:
+        if len(pattern) == len(parts) and all(p == "*" or p == q for p, q in zip(pattern, parts)):
+            return cls
+    return Traffic.BLOCK

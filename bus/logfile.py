@@ -45,6 +45,20 @@ class ChannelInfo:
 
 
 @dataclass(frozen=True, slots=True)
+class GapInfo:
+    """A time the recorder had no router, with the messages missing by `_seq` around it, per key."""
+
+    start_ns: int
+    end_ns: int
+    missed: dict[str, int] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        """The `--json` form."""
+        return {"start_ns": self.start_ns, "end_ns": self.end_ns, "duration_s": (self.end_ns - self.start_ns) / 1e9,
+                "missed": dict(sorted(self.missed.items()))}
+
+
+@dataclass(frozen=True, slots=True)
 class LogInfo:
     """What `log info` tells of a recording."""
 
@@ -53,6 +67,8 @@ class LogInfo:
     start_ns: int
     end_ns: int
     channels: tuple[ChannelInfo, ...] = field(default_factory=tuple)
+    missing: dict[str, int] = field(default_factory=dict)     # key -> messages missing by _seq holes
+    gaps: tuple[GapInfo, ...] = ()
 
     @property
     def duration_s(self) -> float:
@@ -78,7 +94,9 @@ class LogInfo:
     def to_json(self) -> dict[str, Any]:
         """The `--json` object."""
         return {"messages": self.messages, "channels": self.per_key(), "types": self.types(),
-                "start_ns": self.start_ns, "end_ns": self.end_ns, "duration_s": self.duration_s}
+                "start_ns": self.start_ns, "end_ns": self.end_ns, "duration_s": self.duration_s,
+                "missing": dict(sorted(self.missing.items())), "missing_total": sum(self.missing.values()),
+                "gaps": [g.to_json() for g in self.gaps]}
 
 
 @dataclass(frozen=True, slots=True)
@@ -93,17 +111,22 @@ class Record:
     payload: bytes
     zenoh_encoding: str
     presence: bool
+    internal: bool = False     # written by the recorder itself (losses): never replayed
 
     def data(self) -> Any:
-        """The decoded message fields (without the header), or the raw bytes as hex when it is not msgpack."""
-        if self.kind == "delete" or self.presence:
+        """The decoded message fields (without the header), the raw bytes as hex when it is not msgpack,
+        or None for a sample without payload (presence and deletes of older recordings)."""
+        if not self.payload:
             return None
         if self.type_name == "raw":
             return {"raw_hex": self.payload.hex()}
-        body = msgpack.unpackb(self.payload, raw=False, strict_map_key=False)
+        try:
+            body = msgpack.unpackb(self.payload, raw=False, strict_map_key=False)
+        except Exception:
+            return {"raw_hex": self.payload.hex()}
         if isinstance(body, dict):
-            body.pop(codec.STAMP_FIELD, None)
-            body.pop(codec.SEQ_FIELD, None)
+            for name in codec.HEADER_FIELDS:
+                body.pop(name, None)
         return body
 
 
@@ -131,11 +154,46 @@ def info(path: Path) -> LogInfo:
         raise LogFileError(path, f"MCAP has no summary (writer did not finish); try `geobdi log recover {path}`")
     st = summary.statistics
     chans = []
+    loss_channels = []
     for cid, ch in sorted(summary.channels.items()):
+        if ch.metadata.get("geobdi") == "loss":
+            loss_channels.append(ch.topic)
+            continue
         schema = summary.schemas.get(ch.schema_id)
         chans.append(ChannelInfo(ch.topic, _type_name(ch, schema), ch.metadata.get("kind", "put"),
                                  st.channel_message_counts.get(cid, 0), ch.metadata.get("raw") == "true"))
-    return LogInfo(path, st.message_count, st.message_start_time, st.message_end_time, tuple(chans))
+    missing, gaps = _losses(path, loss_channels) if loss_channels else ({}, ())
+    loss_count = sum(st.channel_message_counts.get(cid, 0) for cid, ch in summary.channels.items()
+                     if ch.metadata.get("geobdi") == "loss")
+    return LogInfo(path, st.message_count - loss_count, st.message_start_time, st.message_end_time, tuple(chans),
+                   missing, gaps)
+
+
+def _losses(path: Path, topics: list[str]) -> tuple[dict[str, int], tuple[GapInfo, ...]]:
+    """Messages missing by _seq per key, and the gaps with the holes that overlap each, from the loss channel."""
+    holes: list[dict[str, Any]] = []
+    gap_spans: list[tuple[int, int]] = []
+    try:
+        with open(path, "rb") as f:
+            for _, _, msg in make_reader(f).iter_messages(topics=topics, log_time_order=True):
+                body = msgpack.unpackb(msg.data, raw=False, strict_map_key=False)
+                if body.get("kind") == "gap":
+                    gap_spans.append((int(body.get("start_ns", 0)), int(body.get("end_ns", 0))))
+                elif body.get("kind") == "hole":
+                    holes.append(body)
+    except (McapError, ValueError, KeyError, AssertionError, AttributeError, TypeError) as exc:
+        raise LogFileError(path, f"damaged loss records ({_why(exc)})") from None
+    missing: dict[str, int] = {}
+    for h in holes:
+        missing[h["key"]] = missing.get(h["key"], 0) + int(h.get("missed", 0))
+    gaps = []
+    for start, end in gap_spans:
+        per_key: dict[str, int] = {}
+        for h in holes:  # a hole belongs to a gap when the gap lies between its two messages
+            if h.get("start_ns", 0) <= end and h.get("end_ns", 0) >= start:
+                per_key[h["key"]] = per_key.get(h["key"], 0) + int(h.get("missed", 0))
+        gaps.append(GapInfo(start, end, per_key))
+    return missing, tuple(gaps)
 
 
 def iter_records(path: Path, key_exprs: Sequence[str] = (), *, log_time_order: bool = True) -> Iterator[Record]:
@@ -221,14 +279,23 @@ class KeyFilter:
 
 
 def _record(schema: Schema | None, channel: Channel, msg: Message) -> Record:
+    kind = channel.metadata.get("kind", "put")
+    if kind == "presence":  # one channel for appearing and vanishing: the Presence/1 message says which
+        try:
+            alive = msgpack.unpackb(msg.data, raw=False, strict_map_key=False).get("alive", True)
+        except Exception:
+            alive = True
+        kind = "put" if alive else "delete"
     return Record(msg.log_time, msg.publish_time, channel.topic, _type_name(channel, schema),
-                  channel.metadata.get("kind", "put"), msg.data, channel.metadata.get("zenoh_encoding", ""),
-                  channel.metadata.get("presence") == "true")
+                  kind, msg.data, channel.metadata.get("zenoh_encoding", ""),
+                  channel.metadata.get("presence") == "true", channel.metadata.get("geobdi") == "loss")
 
 
 def _type_name(channel: Channel, schema: Schema | None) -> str:
     if channel.metadata.get("presence") == "true":
         return "presence" if channel.metadata.get("kind") != "delete" else "presence-gone"
+    if channel.metadata.get("geobdi") == "loss":
+        return "loss"
     if channel.metadata.get("raw") == "true":
         return "raw"
     if channel.metadata.get("kind") == "delete":

@@ -35,6 +35,10 @@ class FastWriter(Writer):
                           "_Writer__finalize_chunk")) and self._Writer__chunk_builder is not None
         if not self._fast:
             log.debug("mcap Writer internals not as expected: using its own add_message")
+        if isinstance(getattr(self, "_Writer__summary_offsets", None), list):
+            # The stock writer lists a summary offset for every group, empty ones too (no metadata, no
+            # attachments); an offset to a group of zero records is an error to MCAP checkers.
+            self._Writer__summary_offsets = _NonEmptyGroups(self._Writer__summary_offsets)
 
     def append_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
                        sequence: int = 0) -> None:
@@ -65,3 +69,11 @@ class FastWriter(Writer):
         buf.write(data)
         if buf.tell() > self._Writer__chunk_size:
             self._Writer__finalize_chunk()
+
+
+class _NonEmptyGroups(list):
+    """The writer's summary-offset list, keeping only offsets of groups that hold records."""
+
+    def append(self, offset: Any) -> None:
+        if getattr(offset, "group_length", 1) > 0:
+            super().append(offset)

@@ -118,3 +118,40 @@ class Probe:
     n: int
     text: str = ""
     held_ns: int = 0
+
+
+# --- written by the recorder itself, never published on the bus -------------------------------------
+
+@message("Presence", 1)
+@dataclass(frozen=True, slots=True)
+class Presence:
+    """A presence token appearing (`alive`) or vanishing, as the recorder saw it (liveliness has no payload)."""
+
+    role: str
+    name: str
+    alive: bool
+
+
+@message("Deleted", 1)
+@dataclass(frozen=True, slots=True)
+class Deleted:
+    """A Zenoh DELETE sample on a data key, as the recorder saw it (a delete has no payload)."""
+
+
+@message("BusLoss", 1)
+@dataclass(frozen=True, slots=True)
+class BusLoss:
+    """A loss the recorder noticed: a time without router (`gap`) or messages missing by `_seq` (`hole`).
+
+    A gap runs from start_ns (router lost) to end_ns (reconnected). A hole on `key` from the sender
+    `source` runs from the last message before it (seq `after_seq`, received at start_ns) to the first
+    after it (received at end_ns); `missed` messages were sent in between and never arrived.
+    """
+
+    kind: str                  # "gap" or "hole"
+    start_ns: int
+    end_ns: int
+    key: str = ""
+    source: int = 0
+    after_seq: int = 0
+    missed: int = 0

@@ -30,10 +30,12 @@ from bus.session import Bus, open_session
 
 
 def publish(bus: Bus, key: str, count: int, rate_hz: float, size_bytes: int = 0,
-            dump: list[bytes] | None = None) -> int:
-    """Publish `count` Probe messages on `key` at `rate_hz` (0: as fast as possible); returns the count."""
+            dump: list[bytes] | None = None, reliable: bool | None = None) -> int:
+    """Publish `count` Probe messages on `key` at `rate_hz` (0: as fast as possible); returns the count.
+
+    `reliable` None: the key's traffic class (BLOCK for probe keys); False: DROP under congestion."""
     filler = "x" * max(0, size_bytes - 20)
-    pub = bus.publisher(key, Probe)
+    pub = bus.publisher(key, Probe, reliable=reliable)
     period_ns = int(1e9 / rate_hz) if rate_hz > 0 else 0
     t0 = time.perf_counter_ns()
     for n in range(1, count + 1):
@@ -60,8 +62,12 @@ def _pub(args: argparse.Namespace) -> int:
             watch.wait_for(args.wait_for, timeout_s=30)
             watch.shutdown()
         bus = Bus(session, options.cell)
+        bus.watch_link(f"probe {args.name}")
         dump: list[bytes] | None = [] if args.dump else None
-        publish(bus, keys.probe(options.cell, args.name), args.count, args.rate, args.size, dump)
+        t0 = time.monotonic()
+        publish(bus, keys.probe(options.cell, args.name), args.count, args.rate, args.size, dump,
+                reliable=None if args.traffic == "block" else False)
+        print(f"published {args.count} in {time.monotonic() - t0:.3f} s", flush=True)
         if args.dump:
             with open(args.dump, "wb") as f:
                 for payload in dump or []:
@@ -154,6 +160,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="wait until a process of this role is present before publishing")
     p.add_argument("--linger", type=float, default=0.2, help="seconds to stay after the last put")
     p.add_argument("--dump", type=Path, default=None, help="write every payload sent to this file (msgpack stream)")
+    p.add_argument("--traffic", choices=("block", "drop"), default="block",
+                   help="congestion control: block (the probe keys' class) or drop")
     p.set_defaults(_run=_pub)
     p = sub.add_parser("sink", help="write every sample received to a TSV file")
     add_config_arguments(p)

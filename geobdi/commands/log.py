@@ -55,10 +55,21 @@ def print_info(path: Path, *, as_json: bool = False) -> int:
     print(f"end_ns:    {summary.end_ns}")
     print(f"channels:  {len(summary.channels)}")
     width = max((len(c.key) for c in summary.channels), default=10)
-    print(f"  {'key':<{width}}  {'count':>8}  {'msgs/s':>9}  type")
+    print(f"  {'key':<{width}}  {'count':>8}  {'msgs/s':>9}  {'missing':>7}  type")
+    shown: set[str] = set()
     for ch in sorted(summary.channels, key=lambda c: (c.key, c.type_name)):
         rate = ch.count / dur if dur > 0 else 0.0
-        print(f"  {ch.key:<{width}}  {ch.count:>8}  {rate:>9.1f}  {ch.type_name}")
+        missing = summary.missing.get(ch.key, 0) if ch.key not in shown and ch.kind == "put" else 0
+        shown.add(ch.key)
+        print(f"  {ch.key:<{width}}  {ch.count:>8}  {rate:>9.1f}  {missing or '':>7}  {ch.type_name}")
+    total = sum(summary.missing.values())
+    if total:
+        print(f"missing:   {total} messages missing by _seq holes (sent, never recorded)")
+    for gap in summary.gaps:
+        from bus.session import utc_text
+        lost = sum(gap.missed.values())
+        print(f"gap:       no router from {utc_text(gap.start_ns)} to {utc_text(gap.end_ns)} "
+              f"({(gap.end_ns - gap.start_ns) / 1e9:.1f} s), {lost} messages missing around it")
     return 0
 
 

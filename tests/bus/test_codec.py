@@ -72,3 +72,30 @@ def test_json_schema_lists_fields() -> None:
 def test_probe_round_trip_property(n: int, text: str, stamp: int, seq: int) -> None:
     env = codec.decode("k", codec.encode(Probe(n, text), stamp_ns=stamp, seq=seq), codec.encoding_of(Probe))
     assert env.message == Probe(n, text) and env.stamp_ns == stamp and env.seq == seq
+
+
+def test_header_comes_first_and_reads_without_the_body() -> None:
+    import msgpack
+
+    from bus.messages import Probe
+    for text in ("short", "x" * 5000):  # both paths of read_header: whole map, entry by entry
+        payload = codec.encode(Probe(3, text), stamp_ns=11, seq=7, source=99)
+        assert list(msgpack.unpackb(payload))[:3] == ["_ns", "_seq", "_src"]
+        assert codec.read_header(payload) == codec.Header(11, 7, 99)
+        env = codec.decode("k", payload, codec.encoding_of(Probe))
+        assert (env.stamp_ns, env.seq, env.source, env.message) == (11, 7, 99, Probe(3, text))
+    # an older or foreign sender: header last, or missing, or not a map at all
+    late = msgpack.packb({"n": 1, "text": "y" * 3000, "_ns": 5, "_seq": 2})
+    assert codec.read_header(late) == codec.Header(5, 2, 0)
+    assert codec.read_header(msgpack.packb({"a": 1})) == codec.Header(0, 0, 0)
+    assert codec.read_header(msgpack.packb([1, 2])) is None
+    assert codec.read_header(b"\xc1 not msgpack" * 100) is None
+
+
+def test_traffic_classes_follow_the_key_table() -> None:
+    from bus import keys
+    assert keys.traffic(keys.plc("c", "ws1", "in")) is keys.Traffic.DROP       # a scan never waits
+    assert keys.traffic(keys.geometry_world("c")) is keys.Traffic.DROP
+    assert keys.traffic(keys.agent_inbox("c", "k1")) is keys.Traffic.BLOCK     # messages must not be lost
+    assert keys.traffic(keys.orders("c")) is keys.Traffic.BLOCK
+    assert keys.traffic("cell/c/something/new") is keys.Traffic.BLOCK
