@@ -2,7 +2,23 @@
 
 from __future__ import annotations
 
+import re
+
 from geobdi.errors import GeobdiError
+
+# Zenoh appends the Rust source location to its messages (" at /root/.cargo/.../tcp.rs:61."), sometimes
+# several times, and wraps config errors in `Json5Err(Message { msg: "...", location: ... })`.
+_RUST_LOCATION = re.compile(r"\s+at\s+/\S+?\.rs:\d+\.?")
+_JSON5_WRAPPER = re.compile(r'^Json5Err\(Message \{ msg: "(?P<msg>.*?)", location: .*$', re.S)
+
+
+def zenoh_text(text: str) -> str:
+    """A Zenoh error message as a user should read it: no Rust source paths, no Rust debug wrappers."""
+    text = _RUST_LOCATION.sub("", str(text))
+    m = _JSON5_WRAPPER.match(text.strip())
+    if m:
+        text = m["msg"]
+    return " ".join(text.split())
 
 
 class BusError(GeobdiError):
@@ -21,6 +37,31 @@ class BusConnectError(BusError):
         self.detail = detail
         where = ", ".join(endpoints) or "(no endpoint)"
         super().__init__(f"cannot reach the bus at {where}: {detail} (is `geobdi router` running there?)")
+
+
+class BusListenError(BusError):
+    """This process could not listen on an endpoint (address in use, not an address of this host, ...)."""
+
+    def __init__(self, endpoint: str, reason: str) -> None:
+        self.endpoint = endpoint
+        self.reason = reason
+        super().__init__(f"cannot listen on {endpoint}: {reason}")
+
+
+class BusRejectedError(BusError):
+    """Something accepts connections at the endpoints but opened no Zenoh session: a rejected login."""
+
+    def __init__(self, endpoints: tuple[str, ...], user: str | None) -> None:
+        self.endpoints = endpoints
+        self.user = user
+        where = ", ".join(endpoints)
+        if user:
+            text = (f"the router at {where} rejected the login of user {user!r}: wrong user or password? "
+                    f"(transport/auth/usrpwd in the --zenoh-config)")
+        else:
+            text = (f"{where} accepts connections but opens no Zenoh session: the router there may require "
+                    f"a login (transport/auth/usrpwd in a --zenoh-config), or it is not a Zenoh router")
+        super().__init__(text)
 
 
 class BusTimeout(BusError):

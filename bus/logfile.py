@@ -16,7 +16,7 @@ from mcap.records import Channel, Message, Schema
 from mcap.writer import CompressionType
 
 from bus import codec
-from bus.errors import BusError
+from bus.errors import BusError, zenoh_text
 from bus.mcapwriter import FastWriter
 
 log = logging.getLogger(__name__)
@@ -95,12 +95,18 @@ class Record:
     presence: bool
 
     def data(self) -> Any:
-        """The decoded message fields (without the header), or the raw bytes as hex when it is not msgpack."""
+        """The decoded message fields (without the header), or the raw bytes as hex when it is not msgpack.
+
+        Never raises: a payload that does not decode (a presence sample, an empty put) comes back as hex.
+        """
         if self.kind == "delete" or self.presence:
             return None
         if self.type_name == "raw":
             return {"raw_hex": self.payload.hex()}
-        body = msgpack.unpackb(self.payload, raw=False, strict_map_key=False)
+        try:
+            body = msgpack.unpackb(self.payload, raw=False, strict_map_key=False)
+        except Exception as exc:  # msgpack raises several types (ExtraData, ValueError, FormatError, ...)
+            return {"raw_hex": self.payload.hex(), "undecodable": _why(exc)}
         if isinstance(body, dict):
             body.pop(codec.STAMP_FIELD, None)
             body.pop(codec.SEQ_FIELD, None)
@@ -118,6 +124,28 @@ def check_file(path: Path) -> None:
         raise LogFileError(path, "not an MCAP file (bad magic bytes)")
 
 
+def has_footer(path: Path) -> bool:
+    """True when the file ends with the MCAP magic, as a finished recording does."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, 2)
+            if f.tell() < 2 * len(MAGIC):
+                return False
+            f.seek(-len(MAGIC), 2)
+            return f.read(len(MAGIC)) == MAGIC
+    except OSError:
+        return False
+
+
+def _unreadable(path: Path, exc: BaseException | None) -> LogFileError:
+    if not has_footer(path):
+        return LogFileError(path, f"no MCAP footer yet: still being written? (if its writer was killed, "
+                                  f"`geobdi log recover {path}` saves what it flushed)")
+    if exc is None:
+        return LogFileError(path, f"MCAP has no summary (writer did not finish); try `geobdi log recover {path}`")
+    return LogFileError(path, f"damaged or truncated MCAP ({_why(exc)}); try `geobdi log recover {path}`")
+
+
 def info(path: Path) -> LogInfo:
     """Summary of an intact recording; a damaged one raises LogFileError pointing at `log recover`."""
     path = Path(path)
@@ -126,9 +154,9 @@ def info(path: Path) -> LogInfo:
         with open(path, "rb") as f:
             summary = make_reader(f).get_summary()
     except (McapError, ValueError, OSError, KeyError, AssertionError) as exc:
-        raise LogFileError(path, f"damaged or truncated MCAP ({_why(exc)}); try `geobdi log recover {path}`") from None
+        raise _unreadable(path, exc) from None
     if summary is None or summary.statistics is None:
-        raise LogFileError(path, f"MCAP has no summary (writer did not finish); try `geobdi log recover {path}`")
+        raise _unreadable(path, None)
     st = summary.statistics
     chans = []
     for cid, ch in sorted(summary.channels.items()):
@@ -142,6 +170,8 @@ def iter_records(path: Path, key_exprs: Sequence[str] = (), *, log_time_order: b
     """The messages of an intact recording, in log-time order, optionally filtered by key expressions."""
     path = Path(path)
     check_file(path)
+    if not has_footer(path):
+        raise _unreadable(path, None)
     matcher = KeyFilter(key_exprs)
     try:
         with open(path, "rb") as f:
@@ -150,7 +180,7 @@ def iter_records(path: Path, key_exprs: Sequence[str] = (), *, log_time_order: b
                 if matcher.matches(channel.topic):
                     yield _record(schema, channel, msg)
     except (McapError, ValueError, KeyError, AssertionError) as exc:
-        raise LogFileError(path, f"damaged or truncated MCAP ({_why(exc)}); try `geobdi log recover {path}`") from None
+        raise _unreadable(path, exc) from None
 
 
 @dataclass(frozen=True, slots=True)
@@ -173,7 +203,11 @@ def recover(path: Path, out: Path) -> RecoverResult:
     count, complete = 0, True
     schema_ids: dict[int, int] = {}
     channel_ids: dict[int, int] = {}
-    with open(path, "rb") as src, open(out, "wb") as dst:
+    try:
+        dst = open(out, "wb")
+    except OSError as exc:
+        raise LogFileError(out, f"cannot write: {exc.strerror or exc}") from None
+    with open(path, "rb") as src, dst:
         writer = FastWriter(dst, compression=CompressionType.ZSTD)
         writer.start(profile="geobdi", library="geobdi log recover")
         try:
@@ -205,7 +239,7 @@ class KeyFilter:
         try:
             self._exprs = [zenoh.KeyExpr(e) for e in key_exprs]
         except zenoh.ZError as exc:
-            raise BusError(f"bad key expression in {list(key_exprs)}: {exc}") from None
+            raise BusError(f"bad key expression in {list(key_exprs)}: {zenoh_text(str(exc))}") from None
         self._cache: dict[str, bool] = {}
 
     def matches(self, key: str) -> bool:

@@ -1,11 +1,18 @@
-"""Replay: republish a recording's messages with their recorded timing, optionally into another cell."""
+"""Replay: republish a recording's messages with their recorded timing, optionally into another cell.
+
+Offsets count from the recording's start as `log info` shows it (the summary's start_ns), whatever
+is filtered out. Recorded presence samples (`@alive` keys) are not data: with include_presence they
+come back as what they were, liveliness tokens declared (put) and undeclared (delete) on the same
+timeline, so `geobdi status` and presence watchers in the target cell see the recorded processes
+come and go. Tokens still declared at the end of a pass are undeclared then.
+"""
 
 from __future__ import annotations
 
 import logging
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,16 +36,42 @@ class ReplayOptions:
     cell: str | None = None            # rewrite cell/<c>/ to this cell id
     loop: bool = False
     start_offset_s: float = 0.0
-    include_presence: bool = False     # presence tokens are the recorder's view, not traffic to replay
+    include_presence: bool = False     # replay presence samples as liveliness tokens (off: they are not traffic)
 
 
 @dataclass(slots=True)
 class ReplayStats:
     """What a replay did."""
 
-    published: int = 0
+    published: int = 0                 # messages put or deleted, presence samples included
+    presence: int = 0                  # of which presence samples (tokens declared or undeclared)
     passes: int = 0
     late_ns_max: int = 0
+
+
+def selected_records(path: Path, options: ReplayOptions, start_ns: int) -> Iterator[Record]:
+    """The records one pass replays: those of the keys, not presence unless asked, from start + offset on."""
+    first_ns = start_ns + int(options.start_offset_s * 1e9)
+    for rec in iter_records(path, options.key_exprs):
+        if rec.presence and not options.include_presence:
+            continue
+        if rec.log_ns < first_ns:
+            continue
+        yield rec
+
+
+def count_selected(path: Path, options: ReplayOptions) -> int:
+    """How many messages one pass of `options` publishes (0: nothing to replay)."""
+    summary = info(path)
+    if options.key_exprs or options.start_offset_s:
+        return sum(1 for _ in selected_records(path, options, summary.start_ns))
+    return sum(ch.count for ch in summary.channels if options.include_presence or keys.parse_alive(ch.key) is None)
+
+
+def any_selected(path: Path, options: ReplayOptions) -> bool:
+    """Whether one pass of `options` publishes anything (stops reading at the first selected message)."""
+    summary = info(path)
+    return next(selected_records(path, options, summary.start_ns), None) is not None
 
 
 class Replayer:
@@ -53,13 +86,13 @@ class Replayer:
         self._clock_ns = clock_ns
         self._sleep = sleep
         self._pubs: dict[tuple[str, str], zenoh.Publisher] = {}
+        self._tokens: dict[str, zenoh.LivelinessToken] = {}
+        self._start_ns: int | None = None
         self.stats = ReplayStats()
 
     def total(self) -> int:
         """How many messages one pass publishes (for progress bars)."""
-        summary = info(self._path)
-        return sum(1 for _ in self._selected()) if (self._options.key_exprs or self._options.start_offset_s) \
-            else sum(ch.count for ch in summary.channels if self._options.include_presence or "@alive" not in ch.key)
+        return count_selected(self._path, self._options)
 
     def run(self, stop: threading.Event | None = None,
             on_message: Callable[[int], None] | None = None) -> ReplayStats:
@@ -72,6 +105,7 @@ class Replayer:
                 if not self._options.loop:
                     break
         finally:
+            self._undeclare_tokens()
             for pub in self._pubs.values():
                 try:
                     pub.undeclare()
@@ -80,17 +114,10 @@ class Replayer:
             self._pubs.clear()
         return self.stats
 
-    def _selected(self):
-        offset_ns = int(self._options.start_offset_s * 1e9)
-        first = None
-        for rec in iter_records(self._path, self._options.key_exprs):
-            if rec.presence and not self._options.include_presence:
-                continue
-            if first is None:
-                first = rec.log_ns
-            if rec.log_ns - first < offset_ns:
-                continue
-            yield rec
+    def _selected(self) -> Iterator[Record]:
+        if self._start_ns is None:
+            self._start_ns = info(self._path).start_ns
+        return selected_records(self._path, self._options, self._start_ns)
 
     def _one_pass(self, stop: threading.Event, on_message: Callable[[int], None] | None) -> None:
         speed = self._options.speed if self._options.speed > 0 else 1.0
@@ -111,6 +138,7 @@ class Replayer:
             self.stats.published += 1
             if on_message:
                 on_message(self.stats.published)
+        self._undeclare_tokens()  # the recording ends here: so do the processes it saw
 
     def _wait_until(self, due_ns: int, stop: threading.Event) -> None:
         while True:
@@ -125,6 +153,9 @@ class Replayer:
 
     def _publish(self, rec: Record) -> None:
         key = keys.recell(rec.key, self._options.cell) if self._options.cell else rec.key
+        if rec.presence:
+            self._presence(key, rec.kind != "delete")
+            return
         pub = self._pubs.get((key, rec.zenoh_encoding))
         if pub is None:
             enc = zenoh.Encoding(rec.zenoh_encoding) if rec.zenoh_encoding else zenoh.Encoding.ZENOH_BYTES
@@ -136,4 +167,24 @@ class Replayer:
             pub.put(rec.payload)
 
 
-__all__: Sequence[str] = ["ReplayOptions", "ReplayStats", "Replayer"]
+    def _presence(self, key: str, alive: bool) -> None:
+        """A recorded presence sample, replayed as the liveliness token it was."""
+        self.stats.presence += 1
+        if alive:
+            if key not in self._tokens:
+                self._tokens[key] = self._session.liveliness().declare_token(key)
+        else:
+            token = self._tokens.pop(key, None)
+            if token is not None:
+                token.undeclare()
+
+    def _undeclare_tokens(self) -> None:
+        tokens, self._tokens = list(self._tokens.values()), {}
+        for token in tokens:
+            try:
+                token.undeclare()
+            except zenoh.ZError:
+                pass  # the session is closing
+
+
+__all__: Sequence[str] = ["ReplayOptions", "ReplayStats", "Replayer", "any_selected", "count_selected", "selected_records"]

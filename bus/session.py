@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import logging
+import re
+import socket
 import threading
 import time
 from collections.abc import Callable
@@ -11,19 +14,41 @@ from typing import Any
 import zenoh
 
 from bus import codec
-from bus.config import BusOptions, build_config
-from bus.errors import BusConnectError
+from bus.config import BusOptions, build_config, endpoints_of
+from bus.errors import BusConnectError, BusError, BusListenError, BusRejectedError, zenoh_text
 
 log = logging.getLogger(__name__)
 
 
 def open_session(options: BusOptions, mode: str | None = None) -> zenoh.Session:
-    """Open a session (mode default: options.mode); a client with no reachable router raises BusConnectError."""
-    conf = build_config(options, mode=mode)
+    """Open a session (mode default: options.mode); failures raise BusConnectError, BusRejectedError or
+    BusListenError, each saying which of the three it is."""
+    return open_config(build_config(options, mode=mode))
+
+
+def open_config(conf: zenoh.Config) -> zenoh.Session:
+    """zenoh.open(conf), with a ZError turned into the BusError that names what failed."""
     try:
         return zenoh.open(conf)
     except zenoh.ZError as exc:
-        raise BusConnectError(options.connect or _configured_endpoints(conf), _short(str(exc))) from None
+        raise session_error(conf, str(exc)) from None
+
+
+def session_error(conf: zenoh.Config, text: str) -> BusError:
+    """The error to show for a session that did not open: a listen failure, a rejection, or no router."""
+    text = zenoh_text(text)
+    m = _LISTEN_FAILED.search(text)
+    if m:
+        return BusListenError(m["endpoint"], _listen_reason(m["detail"]))
+    connect = endpoints_of(conf, "connect/endpoints")
+    # Zenoh says "Unable to connect" both when nothing listens and when the router refused the
+    # handshake (a wrong usrpwd login): something accepting TCP at the address tells them apart.
+    if any(_accepts_tcp(e) for e in connect):
+        user = _config_value(conf, "transport/auth/usrpwd/user")
+        return BusRejectedError(connect, user if isinstance(user, str) and user else None)
+    if text.startswith("Unable to connect to any of"):
+        text = "no router answers"
+    return BusConnectError(connect, text)
 
 
 def open_session_or_router(options: BusOptions) -> tuple[zenoh.Session, bool]:
@@ -47,7 +72,7 @@ def open_session_or_router(options: BusOptions) -> tuple[zenoh.Session, bool]:
         session = zenoh.open(router_config([endpoint], options))
     except zenoh.ZError as exc:
         raise BusConnectError((endpoint,), f"no router answers and this process cannot listen there either: "
-                                           f"{_short(str(exc))}") from None
+                                           f"{zenoh_text(str(exc))}") from None
     log.info("no router at %s: this process is the cell's router there", endpoint)
     return session, True
 
@@ -111,14 +136,33 @@ def sample_encoding(sample: zenoh.Sample) -> str:
     return str(sample.encoding)
 
 
-def _configured_endpoints(conf: zenoh.Config) -> tuple[str, ...]:
+_LISTEN_FAILED = re.compile(r"Can not create a new (?:\w+ )?listener bound to (?P<endpoint>\S+?):? (?P<detail>.*)$")
+
+
+def _listen_reason(detail: str) -> str:
+    """`[127.0.0.1:7447: Address already in use (os error 98)]` -> `address already in use`."""
+    detail = re.sub(r"\s*\(os error \d+\)", "", detail.strip().strip("[]")).strip()
+    if ": " in detail:
+        detail = detail.rsplit(": ", 1)[1]
+    return detail[:1].lower() + detail[1:] if detail else "refused"
+
+
+def _accepts_tcp(endpoint: str, timeout_s: float = 0.5) -> bool:
+    proto, _, address = endpoint.partition("/")
+    if proto not in ("tcp", "tls", "ws"):
+        return False
+    host, _, port = address.split("?", 1)[0].split("#", 1)[0].rpartition(":")
+    if not port.isdigit() or not host:
+        return False
     try:
-        import json
-        return tuple(json.loads(conf.get_json("connect/endpoints")))
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            return True
+    except OSError:
+        return False
+
+
+def _config_value(conf: zenoh.Config, key: str) -> Any:
+    try:
+        return json.loads(conf.get_json(key))
     except Exception:
-        return ()
-
-
-def _short(text: str) -> str:
-    # zenoh appends the Rust source location; the user does not need it.
-    return text.split(" at /", 1)[0].strip()
+        return None

@@ -25,6 +25,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "query": ("geobdi.commands.query", "ask the geometry server a geometric predicate"),
 }
 
+EXIT_INTERNAL = 70   # an unexpected exception: a bug of ours (sysexits' EX_SOFTWARE), not a bad input
+VERBOSE_PREFIX = "_verbose_"
+
 
 def build_parser() -> argparse.ArgumentParser:
     """The full parser with every subcommand whose module is present."""
@@ -41,8 +44,28 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         p = sub.add_parser(name, help=help_text, description=(module.__doc__ or help_text).strip())
         module.add_arguments(p)
+        _add_verbose(p, 1)
         p.set_defaults(_run=module.run)
     return parser
+
+
+def _add_verbose(parser: argparse.ArgumentParser, depth: int) -> None:
+    """`-v` after the subcommand too (`geobdi record -v`), at every level of nested subcommands.
+
+    A subparser parses into a namespace of its own that then overwrites the parent's values, so each
+    level counts into its own attribute and main() adds them up.
+    """
+    parser.add_argument("-v", "--verbose", action="count", default=0, dest=f"{VERBOSE_PREFIX}{depth}",
+                        help="more log output (-vv: debug)")
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in action.choices.values():
+                _add_verbose(child, depth + 1)
+
+
+def verbosity(args: argparse.Namespace) -> int:
+    """The -v count, wherever on the command line the flags were given."""
+    return args.verbose + sum(v for k, v in vars(args).items() if k.startswith(VERBOSE_PREFIX))
 
 
 def configure_logging(verbosity: int) -> None:
@@ -58,7 +81,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not getattr(args, "_run", None):
         parser.print_help()
         return 2
-    configure_logging(args.verbose)
+    verbose = verbosity(args)
+    configure_logging(verbose)
     try:
         return int(args._run(args) or 0)
     except GeobdiError as exc:
@@ -70,6 +94,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         import os
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except Exception as exc:  # the last line of defence: a bug must still not show a traceback
+        return _internal_error(args.command, exc, verbose)
+
+
+def _internal_error(command: str, exc: Exception, verbose: int) -> int:
+    from bus.errors import zenoh_text
+
+    if verbose >= 2:
+        import traceback
+        traceback.print_exc()
+    text = zenoh_text(str(exc)).splitlines()
+    detail = f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+    hint = "" if verbose >= 2 else " (run with -vv for the traceback)"
+    print(f"geobdi {command}: internal error: {detail}{hint}", file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

@@ -9,11 +9,72 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from geobdi.errors import GeobdiError
+
 log = logging.getLogger(__name__)
+
+TAIL_LINES = 15
+EXIT_SIGTERM = 143   # 128 + SIGTERM, as a shell reports a process ended by it
+
+
+class ChildExited(GeobdiError):
+    """A supervised process ended while it was still needed; the message ends with the tail of its log."""
+
+    def __init__(self, name: str, returncode: int, tail: str, log_path: Path | None) -> None:
+        self.name = name
+        self.returncode = returncode
+        self.tail = tail
+        self.log_path = log_path
+        how = (f"was killed by {signal.Signals(-returncode).name}" if returncode < 0
+               else f"exited with code {returncode}")
+        where = f" (log {log_path})" if log_path else ""
+        last = f"; its last lines:\n{tail}" if tail else " without a word"
+        super().__init__(f"{name} {how}{where}{last}")
+
+
+class NotReady(GeobdiError):
+    """Supervised processes did not become ready in time, though none of them exited."""
+
+    def __init__(self, what: str, timeout_s: float) -> None:
+        self.what = what
+        self.timeout_s = timeout_s
+        super().__init__(f"{what}: not ready after {timeout_s:g} s")
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived (see terminate_on_sigterm); a BaseException so that no `except Exception` eats it."""
+
+
+@contextmanager
+def terminate_on_sigterm() -> Iterator[None]:
+    """Within the block, SIGTERM raises Terminated in the main thread, so `with ProcessGroup` blocks unwind
+    and stop their children instead of leaving them orphaned. Further SIGTERMs during the clean-up are ignored."""
+
+    def handler(signum: int, frame: object) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise Terminated()
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def port_in_use(port: int, host: str = "127.0.0.1") -> bool:
+    """True when something already listens on host:port (binding there fails as it would for a router)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as Zenoh binds: TIME_WAIT is no obstacle
+        try:
+            s.bind((host, port))
+        except OSError:
+            return True
+    return False
 
 
 def free_port() -> int:
@@ -95,9 +156,35 @@ class ProcessGroup:
         """Stop one child: `sig`, then SIGTERM, then SIGKILL; returns its exit code."""
         return _stop(self.get(name).proc, timeout_s, sig)
 
+    def tail(self, name: str, lines: int = TAIL_LINES) -> str:
+        """The last lines a child wrote."""
+        return "\n".join(self.output(name).rstrip().splitlines()[-lines:])
+
     def dead(self) -> list[Child]:
         """Children that have exited."""
         return [c for c in self.children if c.proc.poll() is not None]
+
+    def check_running(self, names: Iterable[str] | None = None) -> None:
+        """Raise ChildExited for the first of the children (all, or those named) that has exited."""
+        wanted = None if names is None else set(names)
+        for c in self.children:
+            if (wanted is None or c.name in wanted) and c.proc.poll() is not None:
+                raise ChildExited(c.name, c.proc.returncode, self.tail(c.name), c.log_path)
+
+    def wait_until(self, ready: Callable[[float], bool], timeout_s: float, what: str,
+                   names: Iterable[str] | None = None, poll_s: float = 0.1) -> None:
+        """Call ready(poll_s) (a wait of at most poll_s returning True when done) until it is done, and
+        between calls check that the children (all, or those named) still run: a child that dies is
+        reported at once, by name, instead of after the whole time-out."""
+        names = None if names is None else list(names)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            self.check_running(names)
+            if ready(poll_s):
+                return
+            if time.monotonic() > deadline:
+                self.check_running(names)
+                raise NotReady(what, timeout_s)
 
     def stop_all(self, timeout_s: float = 5.0) -> None:
         """Stop every child, newest first."""

@@ -2,8 +2,10 @@
 
 `geobdi agents run FILE.asl [FILE2.asl ...]`: each file is an agent named after its stem; they run
 until every agent is idle or a limit is reached. `.print` lines go to stdout, warnings to stderr.
-Exit codes: 0 all idle (or .stopMAS), 1 parse error, 3 limit (--max-cycles / --timeout).
-`geobdi agents check FILE.asl ...`: parse and report every error; exit 1 when there is one.
+Exit codes: 0 all idle (or .stopMAS), 1 parse error, 2 a file that cannot be read (missing, not
+UTF-8) or a bad flag, 3 limit (--max-cycles / --timeout).
+`geobdi agents check FILE.asl ...`: parse and report every error; exit 1 when there is one (2 when a
+file cannot be read).
 """
 
 from __future__ import annotations
@@ -12,27 +14,37 @@ import argparse
 import sys
 from pathlib import Path
 
+from geobdi import argtypes
+
+EXIT_PARSE_ERROR = 1
+EXIT_UNREADABLE = 2
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="agents_command", metavar="{run,check}")
     sub.required = True
     run_p = sub.add_parser("run", help="run agents until all are idle")
     run_p.add_argument("files", nargs="+", metavar="FILE.asl")
-    run_p.add_argument("--max-cycles", type=int, default=None, metavar="N",
-                       help="stop (exit 3) after N reasoning cycles of every agent")
-    run_p.add_argument("--timeout", type=float, default=None, metavar="S",
-                       help="stop (exit 3) after S seconds of wall-clock time")
-    run_p.add_argument("--seed", type=int, default=0, help="seed of .random (default 0)")
+    run_p.add_argument("--max-cycles", type=argtypes.whole(1, 2**63 - 1), default=None, metavar="N",
+                       help="stop (exit 3) after N reasoning cycles of every agent (N >= 1)")
+    run_p.add_argument("--timeout", type=argtypes.seconds(argtypes.MAX_RUN_S), default=None, metavar="S",
+                       help="stop (exit 3) after S seconds of wall-clock time (S > 0)")
+    run_p.add_argument("--seed", type=argtypes.seed, default=0, help="seed of .random, a whole number >= 0 "
+                                                                     "(default 0)")
     check_p = sub.add_parser("check", help="parse programs and report every error")
     check_p.add_argument("files", nargs="+", metavar="FILE.asl")
 
 
 def _read(path: str) -> str | None:
+    """The program text, or None after a one-line error (missing, a directory, not UTF-8)."""
     try:
         return Path(path).read_text(encoding="utf-8")
     except OSError as exc:
         print(f"{path}: error: cannot read: {exc.strerror or exc}", file=sys.stderr)
-        return None
+    except UnicodeDecodeError as exc:
+        print(f"{path}: error: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})",
+              file=sys.stderr)
+    return None
 
 
 def _lint(text: str, path: str) -> None:
@@ -46,10 +58,11 @@ def _lint(text: str, path: str) -> None:
 def _check(args: argparse.Namespace) -> int:
     from stations.agentspeak.parser import check_program
     bad = 0
+    unreadable = False
     for f in args.files:
         text = _read(f)
         if text is None:
-            bad += 1
+            unreadable = True
             continue
         diags = check_program(text, f)
         for d in diags:
@@ -60,7 +73,7 @@ def _check(args: argparse.Namespace) -> int:
         else:
             _lint(text, f)
             print(f"{f}: ok")
-    return 1 if bad else 0
+    return EXIT_UNREADABLE if unreadable else EXIT_PARSE_ERROR if bad else 0
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -69,12 +82,12 @@ def _run(args: argparse.Namespace) -> int:
     from stations.agentspeak.runtime import MultiAgentSystem, RunStatus, compile_source
 
     programs = []
-    failed = False
+    failed = unreadable = False
     names: set[str] = set()
     for f in args.files:
         text = _read(f)
         if text is None:
-            failed = True
+            unreadable = True
             continue
         diags = check_program(text, f)
         if diags:
@@ -94,8 +107,10 @@ def _run(args: argparse.Namespace) -> int:
         except AslSyntaxError as exc:
             print(str(exc), file=sys.stderr)
             failed = True
+    if unreadable:
+        return EXIT_UNREADABLE
     if failed:
-        return 1
+        return EXIT_PARSE_ERROR
 
     def out(line: str) -> None:
         sys.stdout.write(line + "\n")

@@ -9,17 +9,24 @@ import threading
 from pathlib import Path
 
 from bus.config import add_config_arguments, options_from_args
+from geobdi import argtypes
 from geobdi.paths import DEFAULT_CELL_CONFIG
+
+MAX_WORKERS = 64
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `geobdi geometry`."""
-    parser.add_argument("--config", type=Path, default=DEFAULT_CELL_CONFIG, help="the cell config (TOML)")
+    parser.add_argument("--config", type=argtypes.existing_file, default=DEFAULT_CELL_CONFIG,
+                        help="the cell config (TOML)")
     add_config_arguments(parser)
-    parser.add_argument("--seed", type=int, default=0, help="planner and IK seed (same seed, same plans)")
-    parser.add_argument("--speed-factor", type=float, default=1.0,
-                        help="simulated motions run this many times faster than real time")
-    parser.add_argument("--workers", type=int, default=4, help="requests served at once")
+    parser.add_argument("--seed", type=argtypes.seed, default=0,
+                        help="planner and IK seed, a whole number >= 0 (same seed, same plans)")
+    parser.add_argument("--speed-factor", type=argtypes.positive(argtypes.MAX_SPEED), default=1.0,
+                        help=f"simulated motions run this many times faster than real time (> 0, "
+                             f"at most {argtypes.MAX_SPEED:g})")
+    parser.add_argument("--workers", type=argtypes.whole(1, MAX_WORKERS), default=4,
+                        help=f"requests served at once (1 to {MAX_WORKERS})")
     parser.epilog = "example: geobdi geometry --config configs/cell.toml  (then: geobdi query canMov k1 curr gr1)"
 
 

@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from geobdi import argtypes
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `geobdi log info|cat|recover`."""
@@ -19,14 +21,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p = sub.add_parser("cat", help="one JSON line per message", description="Print the messages of a recording.",
                        epilog="example: geobdi log cat recordings/run1.mcap --keys 'cell/hinge/agent/**' --limit 20")
     p.add_argument("file", type=Path)
-    p.add_argument("--keys", action="append", default=[], metavar="EXPR", help="only these key expressions")
-    p.add_argument("--limit", type=int, default=None, metavar="N", help="stop after N messages")
+    p.add_argument("--keys", action="append", default=[], metavar="EXPR", type=argtypes.key_expr,
+                   help="only these key expressions")
+    p.add_argument("--limit", type=argtypes.whole(0, 2**63 - 1), default=None, metavar="N",
+                   help="stop after N messages")
     p.set_defaults(_log=_cat)
     p = sub.add_parser("recover", help="salvage a recording whose writer was killed",
                        description="Write every message of every complete chunk into a new, indexed file.",
                        epilog="example: geobdi log recover recordings/crashed.mcap -o recordings/saved.mcap")
     p.add_argument("file", type=Path)
-    p.add_argument("-o", "--out", type=Path, default=None, help="output file (default FILE.recovered.mcap)")
+    p.add_argument("-o", "--out", type=argtypes.output_file(make_parents=False), default=None,
+                   help="output file (default FILE.recovered.mcap)")
     p.set_defaults(_log=_recover)
 
 

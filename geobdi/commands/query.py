@@ -10,6 +10,7 @@ import json
 import sys
 
 from bus.config import add_config_arguments, options_from_args
+from geobdi import argtypes
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,10 +24,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     kind.add_argument("--kind", default=None,
                       help="request kind (int, act, facts, attach, detach, add_body, world); "
                            "default: facts for att/vol/coll/near, else int")
-    parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+    parser.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", type=argtypes.key_value,
                         help="extra request parameter (VALUE parsed as JSON when it can be)")
     parser.add_argument("--json", action="store_true", help="print the reply as one JSON object")
-    parser.add_argument("--timeout", type=float, default=None, metavar="S", help="how long to wait for the reply")
+    parser.add_argument("--timeout", type=argtypes.seconds(), default=None, metavar="S",
+                        help=f"how long to wait for the reply (> 0, at most {argtypes.MAX_WAIT_S:g} s)")
     parser.epilog = ("examples: geobdi query canMov k1 curr gr1 --json    "
                      "geobdi query canMovGr k1 gr5 curr pc --act    geobdi query coll k1 k2")
 
@@ -52,11 +54,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         kind = "facts" if pred in FACT_PREDICATES else "int"
     params = {}
-    for item in args.param:
-        key, sep, value = item.partition("=")
-        if not sep:
-            print(f"geobdi query: --param {item!r}: expected KEY=VALUE", file=sys.stderr)
-            return 2
+    for key, value in args.param:
         try:
             params[key] = json.loads(value)
         except json.JSONDecodeError:

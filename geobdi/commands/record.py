@@ -10,20 +10,43 @@ import time
 from pathlib import Path
 
 from bus.config import add_config_arguments, options_from_args
-from geobdi.paths import RECORDINGS
+from geobdi import argtypes
+from geobdi.errors import GeobdiError
+from geobdi.paths import RECORDINGS, unused_path
+
+
+class OutputExists(GeobdiError):
+    """`record --out FILE` names a file that is already there, and --force was not given."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        super().__init__(f"{path} exists: give --force to overwrite it, or another --out")
+
+
+class OutputUnwritable(GeobdiError):
+    """The recording cannot be created where --out says."""
+
+    def __init__(self, path: Path, problem: str) -> None:
+        self.path = path
+        self.problem = problem
+        super().__init__(f"cannot write {path}: {problem}")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `geobdi record`."""
     add_config_arguments(parser)
-    parser.add_argument("--out", "-o", type=Path, default=None,
-                        help="the MCAP file to write (default recordings/<cell>-<UTC time>.mcap)")
-    parser.add_argument("--keys", action="append", default=[], metavar="EXPR",
+    parser.add_argument("--out", "-o", type=argtypes.output_file(make_parents=True), default=None,
+                        help="the MCAP file to write (default recordings/<cell>-<UTC time>.mcap); "
+                             "an existing file only with --force")
+    parser.add_argument("--force", action="store_true", help="overwrite the --out file if it exists")
+    parser.add_argument("--keys", action="append", default=[], metavar="EXPR", type=argtypes.key_expr,
                         help="record only these key expressions (repeatable; default cell/<cell>/** and presence)")
-    parser.add_argument("--flush-period", type=float, default=1.0, metavar="S",
+    parser.add_argument("--flush-period", type=argtypes.seconds(), default=1.0, metavar="S",
                         help="close a chunk at least this often, in seconds (what a crash can lose)")
-    parser.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
-    parser.add_argument("--name", default="recorder", help="the name in the presence token")
+    parser.add_argument("--duration", type=argtypes.seconds(argtypes.MAX_RUN_S), default=None, metavar="S",
+                        help="stop after S seconds")
+    parser.add_argument("--name", default="recorder", type=argtypes.name_segment,
+                        help="the name in the presence token")
     parser.epilog = "example: geobdi record --out recordings/run1.mcap"
 
 
@@ -33,17 +56,24 @@ def run(args: argparse.Namespace) -> int:
     from bus.session import open_session
 
     options = options_from_args(args)
-    out = args.out or default_output(options.cell, RECORDINGS)
+    out = args.out or unused_path(default_output(options.cell, RECORDINGS))
+    if out.exists() and not args.force:
+        raise OutputExists(out)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    if args.duration is not None:
-        threading.Timer(args.duration, stop.set).start()
     session = open_session(options)
     with session:
-        recorder = Recorder(session, options.cell, out,
-                            RecorderOptions(key_exprs=tuple(args.keys), flush_period_s=args.flush_period,
-                                            name=args.name)).setup()
+        try:
+            recorder = Recorder(session, options.cell, out,
+                                RecorderOptions(key_exprs=tuple(args.keys), flush_period_s=args.flush_period,
+                                                name=args.name)).setup()
+        except OSError as exc:  # permissions, a full disk, a path component that is a file
+            raise OutputUnwritable(out, exc.strerror or str(exc)) from None
+        if args.duration is not None:
+            timer = threading.Timer(args.duration, stop.set)
+            timer.daemon = True  # an early exit must not wait for it
+            timer.start()
         print(f"geobdi record: writing {out}", file=sys.stderr, flush=True)
         started = time.monotonic()
         if sys.stderr.isatty():

@@ -9,9 +9,11 @@ import json
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of `geobdi status`."""
     from bus.config import add_config_arguments
+    from geobdi import argtypes
 
     add_config_arguments(parser)
-    parser.add_argument("--timeout", type=float, default=0.8, metavar="S", help="how long to collect answers")
+    parser.add_argument("--timeout", type=argtypes.seconds(), default=0.8, metavar="S",
+                        help="how long to collect answers (default 0.8)")
     parser.add_argument("--json", action="store_true", help="a JSON list of {role, name}")
     parser.epilog = "example: geobdi status --cell hinge"
 

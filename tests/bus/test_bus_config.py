@@ -63,9 +63,13 @@ def test_bad_zenoh_config_names_the_file(tmp_path: Path) -> None:
         build_config(_parse(["--zenoh-config", str(f)]))
 
 
-def test_bad_cell_flag() -> None:
-    with pytest.raises(BusConfigError, match="bad cell id"):
+def test_bad_cell_flag(capsys, monkeypatch) -> None:
+    with pytest.raises(SystemExit) as exit_info:  # checked by argparse, at parse time
         _parse(["--cell", "a/b"])
+    assert exit_info.value.code == 2 and "bad cell id 'a/b'" in capsys.readouterr().err
+    monkeypatch.setenv("GEOBDI_CELL", "x/*")
+    with pytest.raises(BusConfigError, match="bad cell id"):
+        _parse([])
 
 
 def test_peers_exchange_through_a_router(router) -> None:
