@@ -153,7 +153,7 @@ def output_file(*, make_parents: bool) -> Callable[[str], Path]:
     def parse(text: str) -> Path:
         path = Path(text)
         if not text or path.is_dir() or text.endswith("/"):
-            raise ArgumentTypeError(f"{text!r}: is a directory, expected a file name")
+            raise ArgumentTypeError(f"{text}: is a directory, expected a file name")
         parent = path.parent
         if make_parents:
             while not parent.exists() and parent != parent.parent:

@@ -104,8 +104,8 @@ def _internal_error(command: str, exc: Exception, verbose: int) -> int:
     if verbose >= 2:
         import traceback
         traceback.print_exc()
-    text = zenoh_text(str(exc)).splitlines()
-    detail = f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
+    lines = str(exc).strip().splitlines()
+    detail = f"{type(exc).__name__}: {zenoh_text(lines[0])}" if lines else type(exc).__name__
     hint = "" if verbose >= 2 else " (run with -vv for the traceback)"
     print(f"geobdi {command}: internal error: {detail}{hint}", file=sys.stderr)
     return EXIT_INTERNAL
