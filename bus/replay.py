@@ -166,7 +166,6 @@ class Replayer:
         else:
             pub.put(rec.payload)
 
-
     def _presence(self, key: str, alive: bool) -> None:
         """A recorded presence sample, replayed as the liveliness token it was."""
         self.stats.presence += 1
@@ -187,4 +186,5 @@ class Replayer:
                 pass  # the session is closing
 
 
-__all__: Sequence[str] = ["ReplayOptions", "ReplayStats", "Replayer", "any_selected", "count_selected", "selected_records"]
+__all__: Sequence[str] = ["ReplayOptions", "ReplayStats", "Replayer", "any_selected", "count_selected",
+                         "selected_records"]

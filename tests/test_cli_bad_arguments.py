@@ -42,7 +42,8 @@ CASES: list[tuple[list[str], str]] = [
     # status
     (["status", "--timeout", "-1"], "argument --timeout"),
     (["status", "--timeout", "x"], "expected a number, got 'x'"),
-    (["status", "--connect", "{dead}"], "cannot reach the bus at"),
+    (["status", "--connect", "{dead}"], "cannot reach the bus at {dead}: no router answers"),
+    (["status", "--mode", "peer", "--listen", HELD], "cannot listen on {held_endpoint}: address already in use"),
     # router
     (["router", "--listen", "tcp/127.0.0.1"], "expected tcp/HOST:PORT"),
     (["router", "--name", "a/b"], "bad name 'a/b'"),

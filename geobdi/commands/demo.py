@@ -1,6 +1,9 @@
 """The main job on the default cell: router, recorder, geometry server and probe publishers as separate
 processes; a few INT queries and one executed motion; then `log info` of the recording.
 
+It runs on its own router only (a --port in use is refused), names at once a child that exits, stops
+every child on Ctrl-C or SIGTERM, and removes the children's log folder when it succeeds.
+Exit codes: 0 done, 1 a process of the demo failed, 2 a bad flag or --port in use, 143 SIGTERM.
 (The station agents join this job when they land.)
 """
 
@@ -61,11 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the demo processes under supervision, then describe the recording.
-
-    Exit codes: 0 done, 1 a process of the demo failed (named, with the tail of its log), 2 a bad flag
-    or --port in use, 143 stopped by SIGTERM (every child is stopped first).
-    """
+    """Run the demo processes under supervision, then describe the recording."""
     from bus.recorder import default_output
     from geobdi.commands.record import OutputExists
     from geobdi.supervise import EXIT_SIGTERM, ChildExited, Terminated, free_port, port_in_use, terminate_on_sigterm
