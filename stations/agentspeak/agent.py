@@ -210,9 +210,10 @@ class Agent:
             if self.mailbox:
                 self._handle_message(self.mailbox.popleft())
                 work = True
-            if self.events:
-                self._handle_event(self.events.popleft())
+            while self.events:
                 work = True
+                if self._handle_event(self.events.popleft()):
+                    break
         elif self.events:
             ev = self._atomic_event()
             if ev is not None:
@@ -302,6 +303,15 @@ class Agent:
         if self._event_waiters:
             self._check_event_waiters(kind, lit)
 
+    def _focus_event(self, kind: str, lit: Struct, it: Intention) -> None:
+        """A belief change of a body formula (Jason's ``intBels=sameFocus``): its event belongs
+        to ``it``, which waits for it. Queued even when no plan is relevant: as in Jason, the
+        intention goes on only once the event has had its turn."""
+        self.events.append(Event(kind, lit, it, NOT_HANDLER, (kind, lit.functor, len(lit.args), lit.neg)))
+        it.state = SUSPENDED
+        if self._event_waiters:
+            self._check_event_waiters(kind, lit)
+
     def _check_event_waiters(self, kind: str, lit: Struct) -> None:
         for it in list(self._event_waiters):
             w = it.wait
@@ -328,17 +338,23 @@ class Agent:
         return it
 
     # -- events -> plans -----------------------------------------------------------------------
-    def _handle_event(self, ev: Event) -> None:
+    def _handle_event(self, ev: Event) -> bool:
+        """Select a plan for ``ev`` and push it. False when Jason would discard the event and
+        select the next one in the same cycle (an external belief event no plan applies to)."""
         it = ev.intention
         if it is not None and it.state >= DONE:
-            return
+            return True
         lit = ev.lit
         key = ev.key
         plans = self.plans.get(key if key is not None else (ev.kind, lit.functor, len(lit.args), lit.neg))
         if not plans:
             if ev.kind != ADD_BEL and ev.kind != DEL_BEL:
                 self._fail_event(ev, "no_relevant", f"no relevant plan for {ev.kind}{to_str(lit.without_annots())}")
-            return
+            elif it is not None:
+                self._resume_after_bel(it)
+            else:
+                return False
+            return True
         self._eval_cache = ev.cache
         chosen = None
         try:
@@ -379,13 +395,18 @@ class Agent:
             if ev.cache is None:
                 ev.cache = {}
             self._parked.append((p, ev))
-            return
+            return True
         self._eval_cache = None
         if chosen is None:
             if ev.kind == ADD_BEL or ev.kind == DEL_BEL:
-                return  # as Jason: a belief event without an applicable plan is dropped quietly
+                # as Jason: a belief event without an applicable plan is dropped quietly; the
+                # intention that raised it goes on
+                if it is None:
+                    return False
+                self._resume_after_bel(it)
+                return True
             self._fail_event(ev, "no_applicable", f"no applicable plan for {ev.kind}{to_str(lit.without_annots())}")
-            return
+            return True
         if it is None:
             it = Intention(next(self._ids))
             self.intentions[it.id] = it
@@ -409,7 +430,15 @@ class Agent:
             it.state = RUNNABLE
             if it is not self._atomic:
                 self.runnable.append(it)
-            return
+            return True
+        self._make_runnable(it)
+        return True
+
+    def _resume_after_bel(self, it: Intention) -> None:
+        """The belief formula ``it`` waited on is done: on to the next formula (a finished
+        plan is cleared when the intention next runs, as Jason's ClrInt does)."""
+        if it.stack:
+            it.stack[-1].pc += 1
         self._make_runnable(it)
 
     def _fail_event(self, ev: Event, error: str, msg: str) -> None:
@@ -795,11 +824,13 @@ class Agent:
                 return Struct(t.functor, args, annots, t.neg)
         return Struct(t.functor, args, merge_annots(annots, ANNOTS_SELF), t.neg)
 
-    def _del_bel_op(self, fr: Frame, op) -> None:
+    def _del_bel_op(self, fr: Frame, op) -> Struct | None:
         """Jason's ``-b``: the literal as written, with source(self) unless it names a source,
         must be believed (its annotations a subset); those annotations are removed (the belief
-        goes when no source is left) and ``-b`` is announced with that literal. As Jason's
-        prepareBodyForEvent renames free variables, the plan's variables stay unbound."""
+        goes when no source is left). Returns the literal to announce as ``-b`` (None when
+        nothing was removed). The plan's variables keep the values matching the belief gave
+        them, as Jason's same-focus ``-b`` joins them back once its event is handled; ``--b``
+        (a new focus) leaves them unbound."""
         s = fr.scope
         t = op.term
         if op.build is None:
@@ -820,13 +851,13 @@ class Agent:
         if b is not None:
             if not annots:
                 if SOURCE_SELF not in b.annots:
-                    return
+                    return None
                 remove = ANNOTS_SELF
             elif unify_annots(annots, b.annots, s, trail):
                 remove = resolve_annots(annots, s) if trail else annots
             else:
                 undo(s, trail, 0)
-                return
+                return None
         else:
             pattern = annots if annots else ANNOTS_SELF
             for cand in self.bb.candidates(key, args[0] if args else None):
@@ -840,13 +871,13 @@ class Agent:
                     break
                 undo(s, trail, 0)
             if b is None:
-                return
+                return None
             remove = resolve_annots(pattern, s)
-        undo(s, trail, 0)
         # all of ``remove`` is in the belief: what remove_exact gives back is the literal as written
         removed = self.bb.remove_exact(b, remove)
-        if removed is not None:
-            self._bel_event(DEL_BEL, removed)
+        if removed is None or op.new_focus:
+            undo(s, trail, 0)
+        return removed
 
     # -- actions, messages, goals: see actions.py, messages.py, goals.py --------------------------
     def _action(self, it: Intention, fr: Frame, op) -> None:

@@ -281,13 +281,20 @@ class Parser:
             return ast.For(self.paren_cond("for"), self.block(), loc)
         if t.kind == "punct" and t.value in ("!", "!!", "?", "+", "+>", "-", "-+"):
             self.advance()
+            op = t.value
             nt = self.tok
+            # Jason's ++b / --b (the event a new intention) and +<b (as +b), written without a space
+            if op in ("+", "-") and nt.kind == "punct" and not nt.space_before and \
+                    (nt.value == op or (op == "+" and nt.value == "<")):
+                op += nt.value
+                self.advance()
+                nt = self.tok
             if not (nt.kind in ("atom", "var") or (nt.kind == "punct" and nt.value == "~")):
                 raise self.error(nt, f"expected a literal after '{t.value}', found {self.describe(nt)}")
             if nt.kind == "var" and not self._functor_var(nt, self.peek()):
                 self.advance()
-                return ast.Formula(t.value, self.var(nt), loc)
-            return ast.Formula(t.value, self.literal(f"'{t.value}'"), loc)
+                return ast.Formula(op, self.var(nt), loc)
+            return ast.Formula(op, self.literal(f"'{op}'"), loc)
         term = self.logexpr()
         if type(term) is Struct and term.functor not in FORMULA_FUNCTORS:
             kind = "ia" if term.functor.startswith(".") else "action"

@@ -154,35 +154,57 @@ class TestOp(Op):
 
 
 class AddBelOp(Op):
-    __slots__ = ("at_end", "build")
+    """``+b``, ``+<b``, ``+>b`` (at the end) and ``++b`` (its event a new intention).
 
-    def __init__(self, term, loc, at_end: bool) -> None:
+    As Jason's default ``intBels=sameFocus``: the ``+b`` event belongs to this intention, which
+    waits until the event is handled (its plan, when one applies, runs on top of this one) and
+    then goes on with the next formula."""
+
+    __slots__ = ("at_end", "build", "new_focus")
+
+    def __init__(self, term, loc, at_end: bool, new_focus: bool = False) -> None:
         self.term = term
         self.loc = loc
         self.at_end = at_end
         self.build = _builder(term)
+        self.new_focus = new_focus
 
     def run(self, ag, it, fr):
         added = ag.bb.add(ag._bel_literal(self, fr.scope), self.at_end)
-        if added is not None:
+        if added is None:
+            fr.pc += 1
+        elif self.new_focus:
             ag._bel_event(ADD_BEL, added)
-        fr.pc += 1
+            fr.pc += 1
+        else:
+            ag._focus_event(ADD_BEL, added, it)
 
 
 class DelBelOp(Op):
-    __slots__ = ("build",)
+    """``-b`` and ``--b`` (its event a new intention); the event's focus as for ``+b``."""
 
-    def __init__(self, term, loc) -> None:
+    __slots__ = ("build", "new_focus")
+
+    def __init__(self, term, loc, new_focus: bool = False) -> None:
         self.term = term
         self.loc = loc
         self.build = _builder(term)
+        self.new_focus = new_focus
 
     def run(self, ag, it, fr):
-        ag._del_bel_op(fr, self)
-        fr.pc += 1
+        removed = ag._del_bel_op(fr, self)
+        if removed is None:
+            fr.pc += 1
+        elif self.new_focus:
+            ag._bel_event(DEL_BEL, removed)
+            fr.pc += 1
+        else:
+            ag._focus_event(DEL_BEL, removed, it)
 
 
 class UpdBelOp(Op):
+    """``-+b``: the ``-b`` event is a new intention's, the ``+b`` event this intention's."""
+
     __slots__ = ("build",)
 
     def __init__(self, term, loc) -> None:
@@ -193,10 +215,11 @@ class UpdBelOp(Op):
     def run(self, ag, it, fr):
         removed, added = ag.bb.replace_self(ag._bel_literal(self, fr.scope))
         if removed is not None:
-            ag._bel_event(DEL_BEL, removed)
+            ag._bel_event(DEL_BEL, removed)  # Jason: the removal's event is external
         if added is not None:
-            ag._bel_event(ADD_BEL, added)
-        fr.pc += 1
+            ag._focus_event(ADD_BEL, added, it)
+        else:
+            fr.pc += 1
 
 
 class ActionOp(Op):
@@ -407,12 +430,16 @@ def _compile_body(body: list, ops: list, ias: dict, slots: list) -> None:
             ops.append(AchieveNewOp(f.term, f.loc))
         elif k == "?":
             ops.append(TestOp(f.term, f.loc))
-        elif k == "+":
+        elif k == "+" or k == "+<":
             ops.append(AddBelOp(f.term, f.loc, False))
         elif k == "+>":
             ops.append(AddBelOp(f.term, f.loc, True))
+        elif k == "++":
+            ops.append(AddBelOp(f.term, f.loc, False, new_focus=True))
         elif k == "-":
             ops.append(DelBelOp(f.term, f.loc))
+        elif k == "--":
+            ops.append(DelBelOp(f.term, f.loc, new_focus=True))
         elif k == "-+":
             ops.append(UpdBelOp(f.term, f.loc))
         elif k == "action":

@@ -35,8 +35,15 @@ def _name(t: Term) -> str:
 
 @internal(".print")
 def ia_print(ag, it, s, trail, args):
-    ag.out(f"[{ag.name}] " + "".join([to_print_str(resolve(a, s)) for a in args]))
+    ag.out(f"[{ag.name}] " + "".join([_print_arg(a, s) for a in args]))
     return True
+
+
+def _print_arg(a: Term, s: dict) -> str:
+    t = resolve(a, s)
+    if type(t) is Var:  # as Jason's .print: an argument without a value is named and marked
+        return (a.name if type(a) is Var else t.name) + "<no-value>"
+    return to_print_str(t)
 
 
 INTERNAL_ACTIONS[".println"] = ia_print

@@ -18,7 +18,7 @@ def test_benchmark_quick_prints_json() -> None:
     for w in d["workloads"].values():
         assert w["ours_units_per_s"] > 0 and w["peer_units_per_s"] > 0 and "ratio" in w
     assert d["workloads"]["subgoal_recursion"]["ours_output"] == ["[counter] done5000"]
-    assert d["workloads"]["belief_churn"]["ours_output"] == ["[churn] 1000 999"]
+    assert d["workloads"]["belief_churn"]["ours_output"] == ["[churn] 1000 1000"]  # as Jason prints it
     assert d["tail_recursion_memory"]["constant"] is True
     assert set(d["ground_query_ns"]) == {"100", "1000", "10000"}
     assert "jason_moonshot" in d
