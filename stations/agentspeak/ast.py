@@ -118,6 +118,9 @@ class Program:
 # ---------------------------------------------------------------------------------------------
 # Printing (parse -> print -> parse gives the same program)
 
+# The functor of an anonymous label, @[atomic] (Jason names it l__N; nothing shows ours)
+ANON_LABEL = ""
+
 TRIGGER_PREFIX = {("+", "bel"): "+", ("-", "bel"): "-", ("+", "ach"): "+!", ("-", "ach"): "-!",
                   ("+", "test"): "+?", ("-", "test"): "-?"}
 
@@ -154,10 +157,16 @@ def trigger_text(t: Trigger) -> str:
     return TRIGGER_PREFIX[(t.op, t.type)] + term_text(t.literal)
 
 
+def label_text(label: Struct) -> str:
+    if label.functor == ANON_LABEL:
+        return "@[" + ",".join(term_text(a) for a in label.annots) + "]"
+    return "@" + term_text(label)
+
+
 def plan_text(p: PlanDecl) -> str:
     s = ""
     if p.label is not None:
-        s += "@" + term_text(p.label) + " "
+        s += label_text(p.label) + " "
     s += trigger_text(p.trigger)
     if p.context is not None:
         s += " : " + term_text(p.context)

@@ -551,9 +551,14 @@ class Parser:
         if self.is_p("@"):
             self.advance()
             lt = self.tok
-            if lt.kind != "atom":
-                raise self.error(lt, f"expected a plan label after '@', found {self.describe(lt)}")
-            label = self.literal("a plan label")
+            if lt.kind == "punct" and lt.value == "[":
+                # an anonymous label, @[atomic]: Jason makes up a unique name, we keep none
+                self.advance()
+                label = Struct(ast.ANON_LABEL, (), self.annot_list())
+            elif lt.kind != "atom":
+                raise self.error(lt, f"expected a plan label or '[' after '@', found {self.describe(lt)}")
+            else:
+                label = self.literal("a plan label")
         trig = self.trigger()
         context = None
         if self.is_p(":"):

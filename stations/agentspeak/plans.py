@@ -62,7 +62,7 @@ class Plan:
     @property
     def name(self) -> str:
         """How errors name the plan: its label, else its trigger."""
-        if self.label is not None:
+        if self.label is not None and self.label.functor != ast.ANON_LABEL:
             return "@" + self.label.functor
         return self.kind + to_str(self.head)
 
