@@ -22,7 +22,7 @@ BAD = [
     ("<- x.", 1, 1, "a plan needs a triggering event"),
     ("g : c <- x.", 1, 1, "a plan's triggering event must start with '+' or '-'"),
     ("+!g <- else { x }.", 1, 8, "'else' without a matching 'if'"),
-    ("@ +!z.", 1, 3, "expected a plan label after '@'"),
+    ("@ +!z.", 1, 3, "expected a plan label or '[' after '@'"),
     ("+!g <- .print(", 1, 15, "found end of file"),
     # at the end of file the error points just after the last token, on its line
     ("ok.\nx :- y\n\n", 2, 7, "expected '.' at the end of a rule, found end of file"),
