@@ -539,7 +539,16 @@ class Agent:
                     if f2 is h:
                         break
             if stack:
-                stack[-1].pc += 1
+                # a -!g plan that ends returns from g: what its trigger and body bound reaches
+                # the caller of g (Jason's ClrInt joins the failure plan's unifier back)
+                caller = stack[-1]
+                ev = fr.event
+                if not ev.ground:
+                    ans = resolve_fresh(fr.plan.head, fr.scope)
+                    cs = caller.scope
+                    for x, y in zip(ev.args, ans.args):
+                        unify(x, y, cs, None)
+                caller.pc += 1
             return
         if stack:
             caller = stack[-1]
