@@ -7,6 +7,7 @@ Intentions are stacks of frames; failing formulas raise ``-!g`` as Jason does.
 
 from __future__ import annotations
 
+import heapq
 import itertools
 import logging
 import random
@@ -21,8 +22,9 @@ from stations.agentspeak.beliefs import BeliefBase
 from stations.agentspeak.errors import AslError, AslEvalError, AslRuntimeError, Location, UnknownAgent
 from stations.agentspeak.intentions import (DONE, DROPPED, NOT_HANDLER, RUNNABLE, SUSPENDED, WAITING, Event,
                                             Frame, Intention, Wait)
+from stations.agentspeak.ast import ANON_LABEL
 from stations.agentspeak.plans import (ADD_ACH, ADD_BEL, ADD_TEST, DEL_ACH, DEL_BEL, DEL_TEST, DELETION_OF,
-                                       CompiledProgram, Fail, Plan, compile_plan)
+                                       CompiledProgram, Fail, Plan, compile_plan, with_label)
 from stations.agentspeak.query import EvaluableError, Pending, to_query
 from stations.agentspeak.terms import (ANNOTS_PERCEPT, ANNOTS_SELF, SOURCE_SELF, Struct, Term, Var, atom,
                                        has_source, merge_annots, sort_annots, source_annots, to_str)
@@ -72,6 +74,8 @@ class Agent:
         self._event_waiters: list[Intention] = []
         self._reply_waiters: dict[str, Intention] = {}
         self._parked: list[tuple] = []
+        self._timed: list[tuple[int, int, Event]] = []  # (deadline ns, order, event) of .at, a heap
+        self._timed_seq = itertools.count()
         self._atomic: Intention | None = None
         self._percepts_new: list | None = None
         self._percepts_lock = threading.Lock()  # set_percepts may come from another thread
@@ -103,13 +107,32 @@ class Agent:
         for g in program.goals:
             self.events.append(Event(ADD_ACH, Struct(g.functor, g.args, merge_annots(g.annots, ANNOTS_SELF), g.neg), None))
 
-    def add_plan(self, plan: Plan | str, at_end: bool = True) -> None:
-        """Add a compiled plan, or plans given as text, to the library."""
+    def add_plan(self, plan: Plan | str, at_end: bool = True, source: Term | None = None) -> None:
+        """Add a compiled plan, or plans given as text, to the library. With ``source`` (Jason's
+        .add_plan) the label gets ``source(S)``, and a plan equal to one in the library (same
+        trigger, context and body) only adds that source to it."""
         if isinstance(plan, str):
             from stations.agentspeak.parser import parse_plans
             for p in parse_plans(plan, f"<{self.name} plan>"):
-                self.add_plan(compile_plan(p, self.internal_actions), at_end)
+                self.add_plan(compile_plan(p, self.internal_actions), at_end, source)
             return
+        if source is not None:
+            src = Struct("source", (source,))
+            for i, old in enumerate(self.plan_list):
+                if old.sig is not None and old.sig == plan.sig and old.key == plan.key:
+                    lab = old.label
+                    if lab is None or src not in lab.annots:
+                        lab = Struct(ANON_LABEL, (), (src,)) if lab is None else \
+                            Struct(lab.functor, lab.args, merge_annots(lab.annots, (src,)), lab.neg)
+                        new = with_label(old, lab)
+                        self.plan_list[i] = new
+                        group = self.plans[old.key]
+                        group[group.index(old)] = new
+                    return
+            lab = plan.label
+            if lab is None or lab.functor.startswith("l__"):  # Jason drops its made-up labels
+                lab = Struct(ANON_LABEL)
+            plan = with_label(plan, Struct(lab.functor, lab.args, merge_annots(lab.annots, (src,)), lab.neg))
         lst = self.plans.setdefault(plan.key, [])
         if at_end:
             lst.append(plan)
@@ -203,7 +226,7 @@ class Agent:
         if self._percepts_new is not None:
             self._perceive()
             work = True
-        if self._waiting or self._parked:
+        if self._waiting or self._parked or self._timed:
             if self._poll_waiting():
                 work = True
         if self._atomic is None:
@@ -239,7 +262,7 @@ class Agent:
 
     def is_idle(self) -> bool:
         """Nothing to do now and nothing will happen without a message, percept or timer."""
-        if self.events or self.mailbox or self._percepts_new is not None or self._parked:
+        if self.events or self.mailbox or self._percepts_new is not None or self._parked or self._timed:
             return False
         if self._waiting:
             return False
@@ -252,7 +275,7 @@ class Agent:
 
     def next_deadline(self) -> int | None:
         """The earliest timer (ns on ``clock``) an intention waits for, if any."""
-        best = None
+        best = self._timed[0][0] if self._timed else None
         for it in self._waiting.values():
             w = it.wait
             if w is not None and w.deadline is not None and w.future is None:
@@ -323,6 +346,8 @@ class Agent:
                 self._event_waiters.remove(it)
                 self._waiting.pop(it.id, None)
                 it.wait = None
+                if w.answer is not None:
+                    unify(w.answer, (self.clock() - w.since) // 1_000_000, s, None)
                 self._make_runnable(it)
             else:
                 undo(s, mark_trail, 0)
@@ -591,8 +616,18 @@ class Agent:
         if w.msg_id is not None:
             self._reply_waiters.pop(w.msg_id, None)
 
+    def schedule_event(self, deadline: int, ev: Event) -> None:
+        """Post ``ev`` once the clock reaches ``deadline`` (ns), as Jason's .at does."""
+        heapq.heappush(self._timed, (deadline, next(self._timed_seq), ev))
+
     def _poll_waiting(self) -> bool:
         did = False
+        timed = self._timed
+        if timed:
+            now = self.clock()
+            while timed and timed[0][0] <= now:
+                self.events.append(heapq.heappop(timed)[2])
+                did = True
         if self._parked:
             still = []
             for p, ev in self._parked:
@@ -634,6 +669,10 @@ class Agent:
         elif k == "act" or k == "timer":
             self._make_runnable(it)
         elif k == "event":
+            if w.answer is not None:
+                unify(w.answer, (self.clock() - w.since) // 1_000_000, w.scope, None)
+                self._make_runnable(it)
+                return
             it.state = RUNNABLE
             fr = it.stack[-1]
             op = fr.body[fr.pc - 1] if 0 < fr.pc <= len(fr.body) else None  # the .wait

@@ -175,6 +175,30 @@ def plan_text(p: PlanDecl) -> str:
     return s + "."
 
 
+def map_plan(p: PlanDecl, fn) -> PlanDecl:
+    """A copy of ``p`` with every term replaced by ``fn(term)`` (a plan term taking the values
+    of the plan it is written in)."""
+
+    def body(items: list) -> list:
+        out = []
+        for f in items:
+            k = f.kind
+            if k == "if":
+                out.append(If([(fn(c), body(b)) for c, b in f.branches],
+                              body(f.else_body) if f.else_body is not None else None, f.loc))
+            elif k == "while":
+                out.append(While(fn(f.cond), body(f.body), f.loc))
+            elif k == "for":
+                out.append(For(fn(f.cond), body(f.body), f.loc))
+            else:
+                out.append(Formula(k, fn(f.term), f.loc))
+        return out
+
+    t = p.trigger
+    return PlanDecl(fn(p.label) if p.label is not None else None, Trigger(t.op, t.type, fn(t.literal), t.loc),
+                    fn(p.context) if p.context is not None else None, body(p.body), p.loc)
+
+
 def program_text(prog: Program) -> str:
     """The whole program as text, one declaration per line."""
     out = []

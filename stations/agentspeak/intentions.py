@@ -51,7 +51,8 @@ class Frame:
 class Wait:
     """Why an intention waits: kind eval|act|timer|event|reply, and what it waits on."""
 
-    __slots__ = ("kind", "future", "deadline", "pending", "trigger", "pattern", "answer", "msg_id", "scope")
+    __slots__ = ("kind", "future", "deadline", "pending", "trigger", "pattern", "answer", "msg_id", "scope",
+                 "since")
 
     def __init__(self, kind: str, future=None, deadline: int | None = None) -> None:
         self.kind = kind
@@ -60,9 +61,10 @@ class Wait:
         self.pending = None  # kind eval: the query.Pending that is waited on
         self.trigger = None
         self.pattern = None
-        self.answer = None
+        self.answer = None  # kind reply: the answer's variable; kind event: the elapsed time's
         self.msg_id = None
         self.scope = None
+        self.since = 0  # kind event: when the wait began (clock ns)
 
 
 class Intention:

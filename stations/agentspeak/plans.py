@@ -6,7 +6,7 @@ for a failing formula; the agent turns it into Jason's goal-failure handling.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from stations.agentspeak import ast
 from stations.agentspeak.errors import Location
@@ -37,7 +37,7 @@ class Plan:
     """A compiled plan: trigger kind and literal, context query, body ops, label and flags."""
 
     __slots__ = ("label", "kind", "head", "context", "body", "atomic", "loc", "text", "key",
-                 "head_annots", "head_vars", "ends")
+                 "head_annots", "head_vars", "ends", "sig")
 
     def __init__(self, label, kind, head, context, body, loc, text, ends: frozenset | None = None) -> None:
         self.label = label
@@ -50,6 +50,7 @@ class Plan:
         self.body = body
         self.loc = loc
         self.text = text
+        self.sig = None  # the plan's text without its label: Jason's plan equality (.add_plan)
         self.key = (kind, head.functor, len(head.args), head.neg)
         self.head_annots = head.annots
         self.atomic = label is not None and any(
@@ -403,9 +404,17 @@ def compile_plan(p: ast.PlanDecl, ias: dict) -> Plan:
     context = to_query(p.context, ias) if p.context is not None else None
     if type(context) is QTrue:
         context = None
-    plan = Plan(p.label, kind, p.trigger.literal, context, tuple(ops), p.loc, p.text or ast.plan_text(p),
-                _end_pcs(ops))
+    text = p.text or ast.plan_text(p)
+    plan = Plan(p.label, kind, p.trigger.literal, context, tuple(ops), p.loc, text, _end_pcs(ops))
+    plan.sig = ast.plan_text(replace(p, label=None)) if p.label is not None else ast.plan_text(p)
     return plan
+
+
+def with_label(plan: Plan, label: Struct | None) -> Plan:
+    """The same plan under another label (plans are shared by the agents of one program)."""
+    p = Plan(label, plan.kind, plan.head, plan.context, plan.body, plan.loc, plan.text, plan.ends)
+    p.sig = plan.sig
+    return p
 
 
 def _end_pcs(ops: list) -> frozenset | None:

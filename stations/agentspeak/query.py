@@ -12,7 +12,7 @@ import inspect
 from typing import Any
 
 from stations.agentspeak.errors import AslError, AslEvalError
-from stations.agentspeak.terms import FALSE, TRUE, Expr, Struct, Term, Var, _all_ground, to_str
+from stations.agentspeak.terms import FALSE, TRUE, Cons, Expr, Struct, Term, Var, _all_ground, atom, sort_annots, to_str
 from stations.agentspeak.unify import annots_solutions, deref, resolve, resolve_fresh, undo, unify
 
 _ONE = (None,)
@@ -146,12 +146,27 @@ class QNot(Query):
 
 
 def _cmp_key(v):
+    """Jason's standard order of terms (Term.compareTo) as a sort key: numbers by value, then
+    strings, lists (element by element, a prefix first), literals (functor, positive before
+    strongly negated, arguments one by one, arity, annotations), variables (by name, the
+    interpreter's own unnamed ones last)."""
     t = type(v)
     if t is int or t is float:
         return (0, v)
     if t is str:
         return (1, v)
-    return (2, to_str(v))
+    if t is tuple:
+        return (2, tuple([_cmp_key(x) for x in v]))
+    if t is Struct:
+        return (3, v.functor, v.neg, tuple([_cmp_key(x) for x in v.args]),
+                tuple([_cmp_key(x) for x in v.annots]))
+    if t is Var:
+        if v.fresh and v.name[1:].isdigit():
+            return (5, int(v.name[1:]), "")
+        return (4, 0, v.name)
+    if t is Cons:
+        return (2, tuple([_cmp_key(x) for x in v.items]) + (_cmp_key(v.tail),))
+    return (6, to_str(v))
 
 
 class QCompare(Query):
@@ -243,7 +258,8 @@ class QEqual(Query):
 
 
 class QUniv(Query):
-    """``T =.. [Functor, [Args], [Annots]]`` both ways."""
+    """``T =.. [Namespace, Functor, [Args], [Annots]]`` both ways, as Jason 3 (the namespace is
+    always ``default``; a three-element list leaves it out; the functor of ``~p`` is ``~p``)."""
 
     __slots__ = ("a", "b")
 
@@ -256,21 +272,38 @@ class QUniv(Query):
         mark = len(trail)
         if type(a) is Struct:
             a = resolve(a, s)
-            f = ("~" if a.neg else "") + a.functor
-            from stations.agentspeak.terms import atom
-            if unify(self.b, (atom(f), a.args, a.annots), s, trail):
+            parts = (Struct(a.functor, (), (), True) if a.neg else atom(a.functor), a.args, a.annots)
+            lst = deref(self.b, s)
+            if not (type(lst) is tuple and len(lst) == 3):
+                parts = (_DEFAULT_NS,) + parts
+            if unify(self.b, parts, s, trail):
                 yield None
             undo(s, trail, mark)
             return
+        if type(a) is not Var:
+            return  # a number, string or list is no literal
         lst = resolve(self.b, s)
-        if type(lst) is tuple and len(lst) in (2, 3) and type(lst[0]) is Struct and type(lst[1]) is tuple:
-            f = lst[0].functor
-            neg = f.startswith("~")
-            annots = lst[2] if len(lst) == 3 and type(lst[2]) is tuple else ()
-            t = Struct(f[1:] if neg else f, lst[1], annots, neg)
-            if unify(self.a, t, s, trail):
-                yield None
-            undo(s, trail, mark)
+        if type(lst) is not tuple or not 2 <= len(lst) <= 4:
+            return
+        if len(lst) == 4:
+            lst = lst[1:]
+        f = lst[0]
+        if type(f) is str:
+            t = atom(f)
+        elif type(f) is Struct and not f.args:
+            t = f
+        else:
+            return
+        args = lst[1] if len(lst) > 1 else ()
+        annots = lst[2] if len(lst) > 2 else ()
+        if type(args) is not tuple or type(annots) is not tuple:
+            return
+        if unify(self.a, Struct(t.functor, args, sort_annots(annots) if annots else (), t.neg), s, trail):
+            yield None
+        undo(s, trail, mark)
+
+
+_DEFAULT_NS = atom("default")
 
 
 class QLit(Query):

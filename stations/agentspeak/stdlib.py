@@ -181,21 +181,20 @@ def ia_wait(ag, it, s, trail, args):
     if type(a0) is int or type(a0) is float:
         ag._wait(it, Wait("timer", None, ag.clock() + int(a0 * 1_000_000)))
         return True
-    if type(a0) is str:
-        from stations.agentspeak.parser import parse_term
-        a0 = parse_term("{" + a0 + "}")
-    if type(a0) is not PlanTerm:
-        raise AslEvalError(f".wait expects a number of ms or an event {{+e}}, got {to_str(a0)}")
-    trig = a0.plan.trigger
+    trig = _trigger_arg(a0, ".wait")
     deadline = None
+    now = ag.clock()
     if len(args) > 1:
         t = resolve(args[1], s)
         if type(t) is int or type(t) is float:
-            deadline = ag.clock() + int(t * 1_000_000)
+            deadline = now + int(t * 1_000_000)
     w = Wait("event", None, deadline)
     w.trigger = TRIGGER_KIND[(trig.op, trig.type)]
     w.pattern = trig.literal
     w.scope = s
+    if len(args) > 2:  # Jason: with the elapsed-time argument a timeout is no failure
+        w.answer = args[2]
+        w.since = now
     ag._wait(it, w)
     if deadline is None:
         del ag._waiting[it.id]  # no timer: only the event wakes it
@@ -382,13 +381,212 @@ def ia_reverse(ag, it, s, trail, args):
     return unify(args[1], tuple(reversed(_list_arg(args, 0, s))), s, trail)
 
 
+def _num(t) -> bool:
+    return type(t) is int or type(t) is float
+
+
 @internal(".delete")
 def ia_delete(ag, it, s, trail, args):
-    """``.delete(X, L, R)``: R is L without the elements that unify with X."""
-    x = resolve(args[0], s)
-    lst = _list_arg(args, 1, s)
-    keep = tuple(e for e in lst if not unify(x, e, {}, None))
-    return unify(args[2], keep, s, trail)
+    """Jason's .delete: ``.delete(I, L, R)`` / ``.delete(I, J, L, R)`` remove the positions
+    I (to J) of a list or string; ``.delete(S1, S2, R)`` removes the matches of S1 (a Java
+    regular expression) from S2; ``.delete(X, L, R)`` removes the elements unifying with X."""
+    a = _r(args, s)
+    if _num(a[0]):
+        start = int(a[0])
+        end = start + 1
+        nxt = 1
+        if len(a) == 4 and _num(a[1]):
+            nxt = 2
+            end = int(a[1])
+        target = a[nxt]
+        if type(target) is str:
+            if 0 <= start <= end <= len(target):
+                return unify(args[nxt + 1], target[:start] + target[end:], s, trail)
+            return unify(args[nxt + 1], target, s, trail)  # Java's index error keeps the string
+        if type(target) is tuple:
+            keep = tuple(e for i, e in enumerate(target) if i < start or i >= end)
+            return unify(args[nxt + 1], keep, s, trail)
+    if type(a[0]) is str:
+        import re
+        text = a[1] if type(a[1]) is str else to_str(a[1])
+        try:
+            return unify(args[2], re.sub(a[0], "", text), s, trail)
+        except re.error as exc:
+            raise AslEvalError(f".delete: bad pattern {a[0]!r}: {exc}") from None
+    if type(a[1]) is tuple:
+        # as Jason, one unifier for the whole list: the first match binds X for the later ones
+        u: dict = {}
+        t: list = []
+        keep = []
+        for e in a[1]:
+            mark = len(t)
+            if not unify(a[0], e, u, t):
+                undo(u, t, mark)
+                keep.append(e)
+        return unify(args[2], tuple(keep), s, trail)
+    raise AslEvalError(f".delete({', '.join(to_str(x) for x in a)}): expected a position, string or list")
+
+
+@internal(".setof")
+def ia_setof(ag, it, s, trail, args):
+    """``.setof(T, Query, L)``: every distinct T that solves Query, in Jason's order of terms."""
+    from stations.agentspeak.query import _cmp_key
+    q = to_query(resolve(args[1], s), ag.internal_actions)
+    found: dict = {}
+    for t in all_solutions(q, ag, s, args[0]):
+        found.setdefault(_cmp_key(t), t)
+    return unify(args[2], tuple([found[k] for k in sorted(found)]), s, trail)
+
+
+@internal(".substring")
+def ia_substring(ag, it, s, trail, args):
+    """Jason's .substring: ``(S, T)`` S occurs in T; ``(S, T, P[, E])`` at P (solutions for
+    every occurrence, E the position of its last character); with S (or T) free and P (and E)
+    numbers, S is T's part from P (to E). Terms count as their text."""
+    a = _r(args, s)
+    if len(a) < 2 or len(a) > 4:
+        raise AslEvalError(f".substring takes 2 to 4 arguments, got {len(a)}")
+    s0 = a[0] if type(a[0]) is str else to_str(a[0])
+    s1 = a[1] if type(a[1]) is str else to_str(a[1])
+    if len(a) == 2:
+        return s0 in s1
+    if _num(a[2]) and (type(a[0]) is Var or type(a[1]) is Var):
+        out, src = (0, s1) if type(a[0]) is Var else (1, s0)
+        start = int(a[2])
+        end = int(a[3]) if len(a) == 4 and _num(a[3]) else len(src)
+        if not 0 <= start <= end <= len(src):
+            raise AslEvalError(f".substring: positions {start}..{end} outside {src!r}")
+        return unify(args[out], src[start:end], s, trail)
+    return _occurrences(s0, s1, args, s, trail)
+
+
+def _occurrences(s0, s1, args, s, trail):
+    pos = 0
+    while pos < len(s1):
+        pos = s1.find(s0, pos)
+        if pos < 0:
+            return
+        mark = len(trail)
+        if unify(args[2], pos, s, trail) and (len(args) < 4 or unify(args[3], pos - 1 + len(s0), s, trail)):
+            yield None
+        undo(s, trail, mark)
+        pos += 1
+
+
+@internal(".range")
+def ia_range(ag, it, s, trail, args):
+    """``.range(X, From, To[, Step])``: X from From to To (inclusive) by Step; with X bound,
+    whether From =< X =< To (the step is not checked, as in Jason)."""
+    a = _r(args, s)
+    if len(a) not in (3, 4) or not all(_num(x) for x in a[1:]):
+        raise AslEvalError(f".range: expected (X, From, To[, Step]) with numbers, got "
+                           f"({', '.join(to_str(x) for x in a)})")
+    start, end = int(a[1]), int(a[2])
+    step = int(a[3]) if len(a) == 4 else 1
+    if type(a[0]) is not Var:
+        if not _num(a[0]):
+            raise AslEvalError(f".range: {to_str(a[0])} is not a number")
+        return start <= int(a[0]) <= end
+    if step == 0:
+        raise AslEvalError(".range: the step is 0")  # Jason would count forever
+    return _range_values(args[0], start, end, step, s, trail)
+
+
+def _range_values(x, start, end, step, s, trail):
+    v = start
+    while (v <= end) if step > 0 else (v >= end):
+        mark = len(trail)
+        if unify(x, v, s, trail):
+            yield None
+        undo(s, trail, mark)
+        v += step
+
+
+_AT_UNITS = (("s", "second", 1000), ("m", "minute", 60_000), ("h", "hour", 3_600_000), ("d", "day", 86_400_000))
+
+
+def _at_delay_ms(text: str) -> int:
+    """Jason's .at time: ``now +N`` with an optional unit (ms, s, m, h, d or their names)."""
+    t = text.strip()
+    if not t.startswith("now"):
+        raise AslEvalError(f".at: the time {text!r} is not 'now +N [unit]'")
+    t = t[3:].strip()
+    if not t.startswith("+"):
+        raise AslEvalError(f".at: the time {text!r} has no '+N'")
+    t = t[1:].strip()
+    num, _, unit = t.partition(" ")
+    try:
+        ms = int(num)
+    except ValueError:
+        raise AslEvalError(f".at: {num!r} in {text!r} is not a whole number") from None
+    unit = unit.strip()
+    for short, name, factor in _AT_UNITS:
+        if unit == short or unit.startswith(name):
+            return ms * factor
+    return ms
+
+
+@internal(".at")
+def ia_at(ag, it, s, trail, args):
+    """``.at("now +500 ms", {+!g})``: the event comes (as an external one) that much later."""
+    from stations.agentspeak.intentions import Event
+    when = resolve(args[0], s)
+    if type(when) is not str:
+        raise AslEvalError(f".at: the time must be a string, got {to_str(when)}")
+    delay = _at_delay_ms(when)
+    trig = _trigger_arg(resolve(args[1], s), ".at")
+    kind = TRIGGER_KIND[(trig.op, trig.type)]
+    lit = resolve(trig.literal, s)
+    if type(lit) is not Struct:
+        raise AslEvalError(f".at: {to_str(lit)} is not a literal")
+    ag.schedule_event(ag.clock() + delay * 1_000_000, Event(kind, lit, None))
+    return True
+
+
+def _trigger_arg(t, what: str):
+    if type(t) is str:
+        from stations.agentspeak.parser import parse_term
+        t = parse_term("{" + t + "}")
+    if type(t) is not PlanTerm:
+        raise AslEvalError(f"{what} expects an event such as {{+!g}}, got {to_str(t)}")
+    return t.plan.trigger
+
+
+@internal(".add_plan")
+def ia_add_plan(ag, it, s, trail, args):
+    """``.add_plan(P[, Source[, begin|end]])``: P a plan term, a plan as a string, or a list of
+    them; the label gets source(Source) (self by default); ``begin`` puts it before the others."""
+    from stations.agentspeak import ast
+    from stations.agentspeak.plans import compile_plan
+    from stations.agentspeak.unify import resolve_fresh
+    a = _r(args, s)
+    source = a[1] if len(a) > 1 else atom("self")
+    at_end = not (len(a) > 2 and to_str(a[2]) == "begin")
+    items = a[0] if type(a[0]) is tuple else (a[0],)
+    for p in items:
+        if type(p) is PlanTerm:
+            m = dict(s)  # the plan takes the values of this one's variables
+            decl = ast.map_plan(p.plan, lambda t: resolve_fresh(t, m))
+            ag.add_plan(compile_plan(decl, ag.internal_actions), at_end, source)
+        elif type(p) is str:
+            ag.add_plan(_unescape(p), at_end, source)
+        else:
+            raise AslEvalError(f".add_plan: {to_str(p)} is not a plan")
+    return True
+
+
+def _unescape(text: str) -> str:
+    # Jason keeps the character after each backslash
+    out = []
+    i = 0
+    while i < len(text):
+        c = text[i]
+        if c == "\\" and i + 1 < len(text):
+            i += 1
+            c = text[i]
+        out.append(c)
+        i += 1
+    return "".join(out)
 
 
 @internal(".union")

@@ -1,3 +1,4 @@
+// Expected output: Jason 3.3.2's
 !start.
 +!start <-
     X = 2 + 3 * 4 - -1; .print(X);
