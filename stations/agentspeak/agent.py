@@ -686,7 +686,10 @@ class Agent:
         op = f.op
         loc: Location | None = op.loc if op is not None else None
         annots = [Struct("error", (atom(f.error),)), Struct("error_msg", (f.message,))]
-        if op is not None and op.term is not None:
+        ge = f.goal_event
+        if ge is not None:  # no relevant/applicable plan: Jason's code is the event's literal
+            annots.append(Struct("code", (ge.lit,)))
+        elif op is not None and op.term is not None:
             code = op.term
             if it is not None and it.stack:
                 try:

@@ -12,7 +12,7 @@ import inspect
 from typing import Any
 
 from stations.agentspeak.errors import AslError, AslEvalError
-from stations.agentspeak.terms import FALSE, TRUE, Cons, Expr, Struct, Term, Var, _all_ground, atom, sort_annots, to_str
+from stations.agentspeak.terms import FALSE, TRUE, Cons, Expr, Struct, Term, Var, _all_ground, atom, sort_annots, term_key, to_str
 from stations.agentspeak.unify import annots_solutions, deref, resolve, resolve_fresh, undo, unify
 
 _ONE = (None,)
@@ -145,28 +145,7 @@ class QNot(Query):
         return _ONE
 
 
-def _cmp_key(v):
-    """Jason's standard order of terms (Term.compareTo) as a sort key: numbers by value, then
-    strings, lists (element by element, a prefix first), literals (functor, positive before
-    strongly negated, arguments one by one, arity, annotations), variables (by name, the
-    interpreter's own unnamed ones last)."""
-    t = type(v)
-    if t is int or t is float:
-        return (0, v)
-    if t is str:
-        return (1, v)
-    if t is tuple:
-        return (2, tuple([_cmp_key(x) for x in v]))
-    if t is Struct:
-        return (3, v.functor, v.neg, tuple([_cmp_key(x) for x in v.args]),
-                tuple([_cmp_key(x) for x in v.annots]))
-    if t is Var:
-        if v.fresh and v.name[1:].isdigit():
-            return (5, int(v.name[1:]), "")
-        return (4, 0, v.name)
-    if t is Cons:
-        return (2, tuple([_cmp_key(x) for x in v.items]) + (_cmp_key(v.tail),))
-    return (6, to_str(v))
+_cmp_key = term_key  # Jason's order of terms (terms.term_key)
 
 
 class QCompare(Query):

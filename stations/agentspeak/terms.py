@@ -178,9 +178,11 @@ def source_annots(name: str) -> tuple:
 
 
 # ---------------------------------------------------------------------------------------------
-# Jason's standard order of terms, used for annotation sets (Pred.addAnnot keeps them sorted):
-# numbers < lists < strings < literals (by arity, then functor, then arguments; negated ones
-# after) < variables. ``p[a|T]`` keeps its tail as a last ``$tail(T)`` annotation.
+# Jason's standard order of terms (Term.compareTo, Jason 3), used for annotation sets (as
+# Pred.addAnnot keeps them), .sort, .setof and comparisons: numbers (by value) < strings < lists
+# (element by element, a prefix first) < literals (functor, positive before strongly negated,
+# arguments one by one, arity, annotations) < variables (by name; the interpreter's unnamed
+# ones last). ``p[a|T]`` keeps its tail as a last ``$tail(T)`` annotation.
 
 ANNOT_TAIL = "$tail"
 
@@ -193,15 +195,18 @@ def term_key(t: Term) -> tuple:
     if tt is Struct:
         if t.functor == ANNOT_TAIL:
             return (9,)
-        return (3, t.neg, len(t.args), t.functor, tuple(map(term_key, t.args)),
-                tuple(map(term_key, t.annots)))
+        return (3, t.functor, t.neg, tuple(map(term_key, t.args)), tuple(map(term_key, t.annots)))
     if tt is str:
-        return (2, t)
+        return (1, t)
     if tt is tuple:
-        return (1, len(t), tuple(map(term_key, t)))
+        return (2, tuple(map(term_key, t)))
     if tt is Var:
-        return (5, t.name)
-    return (4, to_str(t))
+        if t.fresh and t.name[1:].isdigit():
+            return (5, int(t.name[1:]), "")
+        return (4, 0, t.name)
+    if tt is Cons:
+        return (2, tuple(map(term_key, t.items)) + (term_key(t.tail),))
+    return (6, to_str(t))
 
 
 def sort_annots(annots: tuple) -> tuple:
