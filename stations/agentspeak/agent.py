@@ -18,11 +18,11 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 from stations.agentspeak import actions, goals, messages
+from stations.agentspeak.ast import ANON_LABEL
 from stations.agentspeak.beliefs import BeliefBase
 from stations.agentspeak.errors import AslError, AslEvalError, AslRuntimeError, Location, UnknownAgent
 from stations.agentspeak.intentions import (DONE, DROPPED, NOT_HANDLER, RUNNABLE, SUSPENDED, WAITING, Event,
                                             Frame, Intention, Wait)
-from stations.agentspeak.ast import ANON_LABEL
 from stations.agentspeak.plans import (ADD_ACH, ADD_BEL, ADD_TEST, DEL_ACH, DEL_BEL, DEL_TEST, DELETION_OF,
                                        CompiledProgram, Fail, Plan, compile_plan, with_label)
 from stations.agentspeak.query import EvaluableError, Pending, to_query

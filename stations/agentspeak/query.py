@@ -12,7 +12,7 @@ import inspect
 from typing import Any
 
 from stations.agentspeak.errors import AslError, AslEvalError
-from stations.agentspeak.terms import FALSE, TRUE, Cons, Expr, Struct, Term, Var, _all_ground, atom, sort_annots, term_key, to_str
+from stations.agentspeak.terms import FALSE, TRUE, Expr, Struct, Term, Var, _all_ground, atom, sort_annots, term_key, to_str
 from stations.agentspeak.unify import annots_solutions, deref, resolve, resolve_fresh, undo, unify
 
 _ONE = (None,)
