@@ -428,3 +428,50 @@ def test_importing_the_interpreter_stays_light() -> None:
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                        cwd=str(__import__("pathlib").Path(__file__).resolve().parents[3]))
     assert r.stdout.strip() == "[]"
+
+
+class _ManualClock:
+    def __init__(self) -> None:
+        self.t = 0
+
+    def __call__(self) -> int:
+        return self.t
+
+
+def test_at_event_waits_for_its_time_on_the_clock() -> None:
+    clock = _ManualClock()
+    ag, out, _ = make('!s. +!s <- .at("now +2 m", {+!g(late)}); .at("now +1 h", {+!g(later)}). '
+                      '+!g(X) <- .print(X).', clock=clock)
+    run_idle(ag)
+    assert out == [] and not ag.is_idle()  # the timers keep it busy
+    assert ag.next_deadline() == 120_000_000_000
+    clock.t = 120_000_000_000
+    run_idle(ag)
+    assert out == ["[ag] late"] and ag.next_deadline() == 3_600_000_000_000
+    clock.t = 3_600_000_000_000
+    run_idle(ag)
+    assert out == ["[ag] late", "[ag] later"] and ag.is_idle()
+
+
+def test_at_time_units_and_bad_times() -> None:
+    from stations.agentspeak.stdlib import _at_delay_ms
+    assert [_at_delay_ms(t) for t in ("now +5", "now + 5 ms", "now +2 s", "now +2 seconds",
+                                      "now +3 minutes", "now +1 hour", "now +2 d")] == \
+        [5, 5, 2000, 2000, 180_000, 3_600_000, 172_800_000]
+    ag, _, warns = make('!s. +!s <- .at("tomorrow", {+!g}).')
+    run_idle(ag)
+    assert len(warns) == 1 and "'now +N [unit]'" in warns[0] and "ag.asl:1" in warns[0]
+
+
+def test_add_plan_twice_keeps_one_plan_with_both_sources() -> None:
+    ag, out, _ = make("!s. +!s <- .add_plan({+!g <- .print(g)}); .add_plan({+!g <- .print(g)}, bob); !g.")
+    run_idle(ag)
+    assert out == ["[ag] g"]
+    (p,) = ag.plans[("+!", "g", 0, False)]
+    assert [str(a) for a in p.label.annots] == ["source(bob)", "source(self)"]
+
+
+def test_range_with_a_zero_step_fails_the_formula() -> None:
+    ag, out, warns = make("!s. +!s <- for (.range(X, 1, 3, 0)) { .print(X) }.")
+    run_idle(ag)
+    assert out == [] and len(warns) == 1 and "the step is 0" in warns[0]
