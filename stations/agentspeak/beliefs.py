@@ -211,6 +211,19 @@ class BeliefBase:
         removed = None
         if g is not None:
             b = g.bucket
+            if g.by_first is None and len(b.front) + len(b.back) == 1 and lit.annots == ANNOTS_SELF:
+                # the usual counter, -+n(C+1) on n(C)[source(self)]: swap it in one step
+                d = b.front if b.front else b.back
+                old = next(iter(d.values()))
+                if old.annots == ANNOTS_SELF:
+                    d.clear()
+                    b.front[lit.args] = lit
+                    if g.first_ok and lit.args:
+                        a0 = lit.args[0]
+                        t0 = type(a0)
+                        if not (t0 is int or t0 is str or t0 is float or (t0 is Struct and a0.ground)):
+                            g.first_ok = False
+                    return old, lit
             found = None
             if b.front:
                 for v in reversed(b.front.values()):
