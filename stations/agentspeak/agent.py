@@ -7,6 +7,7 @@ Intentions are stacks of frames; failing formulas raise ``-!g`` as Jason does.
 
 from __future__ import annotations
 
+import heapq
 import itertools
 import logging
 import random
@@ -17,12 +18,13 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 from stations.agentspeak import actions, goals, messages
+from stations.agentspeak.ast import ANON_LABEL
 from stations.agentspeak.beliefs import BeliefBase
 from stations.agentspeak.errors import AslError, AslEvalError, AslRuntimeError, Location, UnknownAgent
 from stations.agentspeak.intentions import (DONE, DROPPED, NOT_HANDLER, RUNNABLE, SUSPENDED, WAITING, Event,
                                             Frame, Intention, Wait)
 from stations.agentspeak.plans import (ADD_ACH, ADD_BEL, ADD_TEST, DEL_ACH, DEL_BEL, DEL_TEST, DELETION_OF,
-                                       CompiledProgram, Fail, Plan, compile_plan)
+                                       CompiledProgram, Fail, Plan, compile_plan, with_label)
 from stations.agentspeak.query import EvaluableError, Pending, to_query
 from stations.agentspeak.terms import (ANNOTS_PERCEPT, ANNOTS_SELF, SOURCE_SELF, Struct, Term, Var, atom,
                                        has_source, merge_annots, sort_annots, source_annots, to_str)
@@ -72,6 +74,8 @@ class Agent:
         self._event_waiters: list[Intention] = []
         self._reply_waiters: dict[str, Intention] = {}
         self._parked: list[tuple] = []
+        self._timed: list[tuple[int, int, Event]] = []  # (deadline ns, order, event) of .at, a heap
+        self._timed_seq = itertools.count()
         self._atomic: Intention | None = None
         self._percepts_new: list | None = None
         self._percepts_lock = threading.Lock()  # set_percepts may come from another thread
@@ -103,13 +107,32 @@ class Agent:
         for g in program.goals:
             self.events.append(Event(ADD_ACH, Struct(g.functor, g.args, merge_annots(g.annots, ANNOTS_SELF), g.neg), None))
 
-    def add_plan(self, plan: Plan | str, at_end: bool = True) -> None:
-        """Add a compiled plan, or plans given as text, to the library."""
+    def add_plan(self, plan: Plan | str, at_end: bool = True, source: Term | None = None) -> None:
+        """Add a compiled plan, or plans given as text, to the library. With ``source`` (Jason's
+        .add_plan) the label gets ``source(S)``, and a plan equal to one in the library (same
+        trigger, context and body) only adds that source to it."""
         if isinstance(plan, str):
             from stations.agentspeak.parser import parse_plans
             for p in parse_plans(plan, f"<{self.name} plan>"):
-                self.add_plan(compile_plan(p, self.internal_actions), at_end)
+                self.add_plan(compile_plan(p, self.internal_actions), at_end, source)
             return
+        if source is not None:
+            src = Struct("source", (source,))
+            for i, old in enumerate(self.plan_list):
+                if old.sig is not None and old.sig == plan.sig and old.key == plan.key:
+                    lab = old.label
+                    if lab is None or src not in lab.annots:
+                        lab = Struct(ANON_LABEL, (), (src,)) if lab is None else \
+                            Struct(lab.functor, lab.args, merge_annots(lab.annots, (src,)), lab.neg)
+                        new = with_label(old, lab)
+                        self.plan_list[i] = new
+                        group = self.plans[old.key]
+                        group[group.index(old)] = new
+                    return
+            lab = plan.label
+            if lab is None or lab.functor.startswith("l__"):  # Jason drops its made-up labels
+                lab = Struct(ANON_LABEL)
+            plan = with_label(plan, Struct(lab.functor, lab.args, merge_annots(lab.annots, (src,)), lab.neg))
         lst = self.plans.setdefault(plan.key, [])
         if at_end:
             lst.append(plan)
@@ -203,16 +226,17 @@ class Agent:
         if self._percepts_new is not None:
             self._perceive()
             work = True
-        if self._waiting or self._parked:
+        if self._waiting or self._parked or self._timed:
             if self._poll_waiting():
                 work = True
         if self._atomic is None:
             if self.mailbox:
                 self._handle_message(self.mailbox.popleft())
                 work = True
-            if self.events:
-                self._handle_event(self.events.popleft())
+            while self.events:
                 work = True
+                if self._handle_event(self.events.popleft()):
+                    break
         elif self.events:
             ev = self._atomic_event()
             if ev is not None:
@@ -238,7 +262,7 @@ class Agent:
 
     def is_idle(self) -> bool:
         """Nothing to do now and nothing will happen without a message, percept or timer."""
-        if self.events or self.mailbox or self._percepts_new is not None or self._parked:
+        if self.events or self.mailbox or self._percepts_new is not None or self._parked or self._timed:
             return False
         if self._waiting:
             return False
@@ -251,7 +275,7 @@ class Agent:
 
     def next_deadline(self) -> int | None:
         """The earliest timer (ns on ``clock``) an intention waits for, if any."""
-        best = None
+        best = self._timed[0][0] if self._timed else None
         for it in self._waiting.values():
             w = it.wait
             if w is not None and w.deadline is not None and w.future is None:
@@ -302,6 +326,15 @@ class Agent:
         if self._event_waiters:
             self._check_event_waiters(kind, lit)
 
+    def _focus_event(self, kind: str, lit: Struct, it: Intention) -> None:
+        """A belief change of a body formula (Jason's ``intBels=sameFocus``): its event belongs
+        to ``it``, which waits for it. Queued even when no plan is relevant: as in Jason, the
+        intention goes on only once the event has had its turn."""
+        self.events.append(Event(kind, lit, it, NOT_HANDLER, (kind, lit.functor, len(lit.args), lit.neg)))
+        it.state = SUSPENDED
+        if self._event_waiters:
+            self._check_event_waiters(kind, lit)
+
     def _check_event_waiters(self, kind: str, lit: Struct) -> None:
         for it in list(self._event_waiters):
             w = it.wait
@@ -313,6 +346,8 @@ class Agent:
                 self._event_waiters.remove(it)
                 self._waiting.pop(it.id, None)
                 it.wait = None
+                if w.answer is not None:
+                    unify(w.answer, (self.clock() - w.since) // 1_000_000, s, None)
                 self._make_runnable(it)
             else:
                 undo(s, mark_trail, 0)
@@ -328,17 +363,23 @@ class Agent:
         return it
 
     # -- events -> plans -----------------------------------------------------------------------
-    def _handle_event(self, ev: Event) -> None:
+    def _handle_event(self, ev: Event) -> bool:
+        """Select a plan for ``ev`` and push it. False when Jason would discard the event and
+        select the next one in the same cycle (an external belief event no plan applies to)."""
         it = ev.intention
         if it is not None and it.state >= DONE:
-            return
+            return True
         lit = ev.lit
         key = ev.key
         plans = self.plans.get(key if key is not None else (ev.kind, lit.functor, len(lit.args), lit.neg))
         if not plans:
             if ev.kind != ADD_BEL and ev.kind != DEL_BEL:
                 self._fail_event(ev, "no_relevant", f"no relevant plan for {ev.kind}{to_str(lit.without_annots())}")
-            return
+            elif it is not None:
+                self._resume_after_bel(it)
+            else:
+                return False
+            return True
         self._eval_cache = ev.cache
         chosen = None
         try:
@@ -379,13 +420,18 @@ class Agent:
             if ev.cache is None:
                 ev.cache = {}
             self._parked.append((p, ev))
-            return
+            return True
         self._eval_cache = None
         if chosen is None:
             if ev.kind == ADD_BEL or ev.kind == DEL_BEL:
-                return  # as Jason: a belief event without an applicable plan is dropped quietly
+                # as Jason: a belief event without an applicable plan is dropped quietly; the
+                # intention that raised it goes on
+                if it is None:
+                    return False
+                self._resume_after_bel(it)
+                return True
             self._fail_event(ev, "no_applicable", f"no applicable plan for {ev.kind}{to_str(lit.without_annots())}")
-            return
+            return True
         if it is None:
             it = Intention(next(self._ids))
             self.intentions[it.id] = it
@@ -409,7 +455,15 @@ class Agent:
             it.state = RUNNABLE
             if it is not self._atomic:
                 self.runnable.append(it)
-            return
+            return True
+        self._make_runnable(it)
+        return True
+
+    def _resume_after_bel(self, it: Intention) -> None:
+        """The belief formula ``it`` waited on is done: on to the next formula (a finished
+        plan is cleared when the intention next runs, as Jason's ClrInt does)."""
+        if it.stack:
+            it.stack[-1].pc += 1
         self._make_runnable(it)
 
     def _fail_event(self, ev: Event, error: str, msg: str) -> None:
@@ -510,7 +564,16 @@ class Agent:
                     if f2 is h:
                         break
             if stack:
-                stack[-1].pc += 1
+                # a -!g plan that ends returns from g: what its trigger and body bound reaches
+                # the caller of g (Jason's ClrInt joins the failure plan's unifier back)
+                caller = stack[-1]
+                ev = fr.event
+                if not ev.ground:
+                    ans = resolve_fresh(fr.plan.head, fr.scope)
+                    cs = caller.scope
+                    for x, y in zip(ev.args, ans.args):
+                        unify(x, y, cs, None)
+                caller.pc += 1
             return
         if stack:
             caller = stack[-1]
@@ -553,8 +616,18 @@ class Agent:
         if w.msg_id is not None:
             self._reply_waiters.pop(w.msg_id, None)
 
+    def schedule_event(self, deadline: int, ev: Event) -> None:
+        """Post ``ev`` once the clock reaches ``deadline`` (ns), as Jason's .at does."""
+        heapq.heappush(self._timed, (deadline, next(self._timed_seq), ev))
+
     def _poll_waiting(self) -> bool:
         did = False
+        timed = self._timed
+        if timed:
+            now = self.clock()
+            while timed and timed[0][0] <= now:
+                self.events.append(heapq.heappop(timed)[2])
+                did = True
         if self._parked:
             still = []
             for p, ev in self._parked:
@@ -596,6 +669,10 @@ class Agent:
         elif k == "act" or k == "timer":
             self._make_runnable(it)
         elif k == "event":
+            if w.answer is not None:
+                unify(w.answer, (self.clock() - w.since) // 1_000_000, w.scope, None)
+                self._make_runnable(it)
+                return
             it.state = RUNNABLE
             fr = it.stack[-1]
             op = fr.body[fr.pc - 1] if 0 < fr.pc <= len(fr.body) else None  # the .wait
@@ -609,7 +686,10 @@ class Agent:
         op = f.op
         loc: Location | None = op.loc if op is not None else None
         annots = [Struct("error", (atom(f.error),)), Struct("error_msg", (f.message,))]
-        if op is not None and op.term is not None:
+        ge = f.goal_event
+        if ge is not None:  # no relevant/applicable plan: Jason's code is the event's literal
+            annots.append(Struct("code", (ge.lit,)))
+        elif op is not None and op.term is not None:
             code = op.term
             if it is not None and it.stack:
                 try:
@@ -795,11 +875,13 @@ class Agent:
                 return Struct(t.functor, args, annots, t.neg)
         return Struct(t.functor, args, merge_annots(annots, ANNOTS_SELF), t.neg)
 
-    def _del_bel_op(self, fr: Frame, op) -> None:
+    def _del_bel_op(self, fr: Frame, op) -> Struct | None:
         """Jason's ``-b``: the literal as written, with source(self) unless it names a source,
         must be believed (its annotations a subset); those annotations are removed (the belief
-        goes when no source is left) and ``-b`` is announced with that literal. As Jason's
-        prepareBodyForEvent renames free variables, the plan's variables stay unbound."""
+        goes when no source is left). Returns the literal to announce as ``-b`` (None when
+        nothing was removed). The plan's variables keep the values matching the belief gave
+        them, as Jason's same-focus ``-b`` joins them back once its event is handled; ``--b``
+        (a new focus) leaves them unbound."""
         s = fr.scope
         t = op.term
         if op.build is None:
@@ -820,13 +902,13 @@ class Agent:
         if b is not None:
             if not annots:
                 if SOURCE_SELF not in b.annots:
-                    return
+                    return None
                 remove = ANNOTS_SELF
             elif unify_annots(annots, b.annots, s, trail):
                 remove = resolve_annots(annots, s) if trail else annots
             else:
                 undo(s, trail, 0)
-                return
+                return None
         else:
             pattern = annots if annots else ANNOTS_SELF
             for cand in self.bb.candidates(key, args[0] if args else None):
@@ -840,13 +922,13 @@ class Agent:
                     break
                 undo(s, trail, 0)
             if b is None:
-                return
+                return None
             remove = resolve_annots(pattern, s)
-        undo(s, trail, 0)
         # all of ``remove`` is in the belief: what remove_exact gives back is the literal as written
         removed = self.bb.remove_exact(b, remove)
-        if removed is not None:
-            self._bel_event(DEL_BEL, removed)
+        if removed is None or op.new_focus:
+            undo(s, trail, 0)
+        return removed
 
     # -- actions, messages, goals: see actions.py, messages.py, goals.py --------------------------
     def _action(self, it: Intention, fr: Frame, op) -> None:

@@ -118,6 +118,9 @@ class Program:
 # ---------------------------------------------------------------------------------------------
 # Printing (parse -> print -> parse gives the same program)
 
+# The functor of an anonymous label, @[atomic] (Jason names it l__N; nothing shows ours)
+ANON_LABEL = ""
+
 TRIGGER_PREFIX = {("+", "bel"): "+", ("-", "bel"): "-", ("+", "ach"): "+!", ("-", "ach"): "-!",
                   ("+", "test"): "+?", ("-", "test"): "-?"}
 
@@ -154,16 +157,46 @@ def trigger_text(t: Trigger) -> str:
     return TRIGGER_PREFIX[(t.op, t.type)] + term_text(t.literal)
 
 
+def label_text(label: Struct) -> str:
+    if label.functor == ANON_LABEL:
+        return "@[" + ",".join(term_text(a) for a in label.annots) + "]"
+    return "@" + term_text(label)
+
+
 def plan_text(p: PlanDecl) -> str:
     s = ""
     if p.label is not None:
-        s += "@" + term_text(p.label) + " "
+        s += label_text(p.label) + " "
     s += trigger_text(p.trigger)
     if p.context is not None:
         s += " : " + term_text(p.context)
     if p.body:
         s += " <- " + "; ".join(formula_text(f) for f in p.body)
     return s + "."
+
+
+def map_plan(p: PlanDecl, fn) -> PlanDecl:
+    """A copy of ``p`` with every term replaced by ``fn(term)`` (a plan term taking the values
+    of the plan it is written in)."""
+
+    def body(items: list) -> list:
+        out = []
+        for f in items:
+            k = f.kind
+            if k == "if":
+                out.append(If([(fn(c), body(b)) for c, b in f.branches],
+                              body(f.else_body) if f.else_body is not None else None, f.loc))
+            elif k == "while":
+                out.append(While(fn(f.cond), body(f.body), f.loc))
+            elif k == "for":
+                out.append(For(fn(f.cond), body(f.body), f.loc))
+            else:
+                out.append(Formula(k, fn(f.term), f.loc))
+        return out
+
+    t = p.trigger
+    return PlanDecl(fn(p.label) if p.label is not None else None, Trigger(t.op, t.type, fn(t.literal), t.loc),
+                    fn(p.context) if p.context is not None else None, body(p.body), p.loc)
 
 
 def program_text(prog: Program) -> str:

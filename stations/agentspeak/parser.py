@@ -281,13 +281,20 @@ class Parser:
             return ast.For(self.paren_cond("for"), self.block(), loc)
         if t.kind == "punct" and t.value in ("!", "!!", "?", "+", "+>", "-", "-+"):
             self.advance()
+            op = t.value
             nt = self.tok
+            # Jason's ++b / --b (the event a new intention) and +<b (as +b), written without a space
+            if op in ("+", "-") and nt.kind == "punct" and not nt.space_before and \
+                    (nt.value == op or (op == "+" and nt.value == "<")):
+                op += nt.value
+                self.advance()
+                nt = self.tok
             if not (nt.kind in ("atom", "var") or (nt.kind == "punct" and nt.value == "~")):
                 raise self.error(nt, f"expected a literal after '{t.value}', found {self.describe(nt)}")
             if nt.kind == "var" and not self._functor_var(nt, self.peek()):
                 self.advance()
-                return ast.Formula(t.value, self.var(nt), loc)
-            return ast.Formula(t.value, self.literal(f"'{t.value}'"), loc)
+                return ast.Formula(op, self.var(nt), loc)
+            return ast.Formula(op, self.literal(f"'{op}'"), loc)
         term = self.logexpr()
         if type(term) is Struct and term.functor not in FORMULA_FUNCTORS:
             kind = "ia" if term.functor.startswith(".") else "action"
@@ -544,9 +551,14 @@ class Parser:
         if self.is_p("@"):
             self.advance()
             lt = self.tok
-            if lt.kind != "atom":
-                raise self.error(lt, f"expected a plan label after '@', found {self.describe(lt)}")
-            label = self.literal("a plan label")
+            if lt.kind == "punct" and lt.value == "[":
+                # an anonymous label, @[atomic]: Jason makes up a unique name, we keep none
+                self.advance()
+                label = Struct(ast.ANON_LABEL, (), self.annot_list())
+            elif lt.kind != "atom":
+                raise self.error(lt, f"expected a plan label or '[' after '@', found {self.describe(lt)}")
+            else:
+                label = self.literal("a plan label")
         trig = self.trigger()
         context = None
         if self.is_p(":"):

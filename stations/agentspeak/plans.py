@@ -6,7 +6,7 @@ for a failing formula; the agent turns it into Jason's goal-failure handling.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from stations.agentspeak import ast
 from stations.agentspeak.errors import Location
@@ -37,7 +37,7 @@ class Plan:
     """A compiled plan: trigger kind and literal, context query, body ops, label and flags."""
 
     __slots__ = ("label", "kind", "head", "context", "body", "atomic", "loc", "text", "key",
-                 "head_annots", "head_vars", "ends")
+                 "head_annots", "head_vars", "ends", "sig")
 
     def __init__(self, label, kind, head, context, body, loc, text, ends: frozenset | None = None) -> None:
         self.label = label
@@ -50,6 +50,7 @@ class Plan:
         self.body = body
         self.loc = loc
         self.text = text
+        self.sig = None  # the plan's text without its label: Jason's plan equality (.add_plan)
         self.key = (kind, head.functor, len(head.args), head.neg)
         self.head_annots = head.annots
         self.atomic = label is not None and any(
@@ -62,7 +63,7 @@ class Plan:
     @property
     def name(self) -> str:
         """How errors name the plan: its label, else its trigger."""
-        if self.label is not None:
+        if self.label is not None and self.label.functor != ast.ANON_LABEL:
             return "@" + self.label.functor
         return self.kind + to_str(self.head)
 
@@ -154,35 +155,57 @@ class TestOp(Op):
 
 
 class AddBelOp(Op):
-    __slots__ = ("at_end", "build")
+    """``+b``, ``+<b``, ``+>b`` (at the end) and ``++b`` (its event a new intention).
 
-    def __init__(self, term, loc, at_end: bool) -> None:
+    As Jason's default ``intBels=sameFocus``: the ``+b`` event belongs to this intention, which
+    waits until the event is handled (its plan, when one applies, runs on top of this one) and
+    then goes on with the next formula."""
+
+    __slots__ = ("at_end", "build", "new_focus")
+
+    def __init__(self, term, loc, at_end: bool, new_focus: bool = False) -> None:
         self.term = term
         self.loc = loc
         self.at_end = at_end
         self.build = _builder(term)
+        self.new_focus = new_focus
 
     def run(self, ag, it, fr):
         added = ag.bb.add(ag._bel_literal(self, fr.scope), self.at_end)
-        if added is not None:
+        if added is None:
+            fr.pc += 1
+        elif self.new_focus:
             ag._bel_event(ADD_BEL, added)
-        fr.pc += 1
+            fr.pc += 1
+        else:
+            ag._focus_event(ADD_BEL, added, it)
 
 
 class DelBelOp(Op):
-    __slots__ = ("build",)
+    """``-b`` and ``--b`` (its event a new intention); the event's focus as for ``+b``."""
 
-    def __init__(self, term, loc) -> None:
+    __slots__ = ("build", "new_focus")
+
+    def __init__(self, term, loc, new_focus: bool = False) -> None:
         self.term = term
         self.loc = loc
         self.build = _builder(term)
+        self.new_focus = new_focus
 
     def run(self, ag, it, fr):
-        ag._del_bel_op(fr, self)
-        fr.pc += 1
+        removed = ag._del_bel_op(fr, self)
+        if removed is None:
+            fr.pc += 1
+        elif self.new_focus:
+            ag._bel_event(DEL_BEL, removed)
+            fr.pc += 1
+        else:
+            ag._focus_event(DEL_BEL, removed, it)
 
 
 class UpdBelOp(Op):
+    """``-+b``: the ``-b`` event is a new intention's, the ``+b`` event this intention's."""
+
     __slots__ = ("build",)
 
     def __init__(self, term, loc) -> None:
@@ -193,10 +216,11 @@ class UpdBelOp(Op):
     def run(self, ag, it, fr):
         removed, added = ag.bb.replace_self(ag._bel_literal(self, fr.scope))
         if removed is not None:
-            ag._bel_event(DEL_BEL, removed)
+            ag._bel_event(DEL_BEL, removed)  # Jason: the removal's event is external
         if added is not None:
-            ag._bel_event(ADD_BEL, added)
-        fr.pc += 1
+            ag._focus_event(ADD_BEL, added, it)
+        else:
+            fr.pc += 1
 
 
 class ActionOp(Op):
@@ -380,9 +404,17 @@ def compile_plan(p: ast.PlanDecl, ias: dict) -> Plan:
     context = to_query(p.context, ias) if p.context is not None else None
     if type(context) is QTrue:
         context = None
-    plan = Plan(p.label, kind, p.trigger.literal, context, tuple(ops), p.loc, p.text or ast.plan_text(p),
-                _end_pcs(ops))
+    text = p.text or ast.plan_text(p)
+    plan = Plan(p.label, kind, p.trigger.literal, context, tuple(ops), p.loc, text, _end_pcs(ops))
+    plan.sig = ast.plan_text(replace(p, label=None)) if p.label is not None else ast.plan_text(p)
     return plan
+
+
+def with_label(plan: Plan, label: Struct | None) -> Plan:
+    """The same plan under another label (plans are shared by the agents of one program)."""
+    p = Plan(label, plan.kind, plan.head, plan.context, plan.body, plan.loc, plan.text, plan.ends)
+    p.sig = plan.sig
+    return p
 
 
 def _end_pcs(ops: list) -> frozenset | None:
@@ -407,12 +439,16 @@ def _compile_body(body: list, ops: list, ias: dict, slots: list) -> None:
             ops.append(AchieveNewOp(f.term, f.loc))
         elif k == "?":
             ops.append(TestOp(f.term, f.loc))
-        elif k == "+":
+        elif k == "+" or k == "+<":
             ops.append(AddBelOp(f.term, f.loc, False))
         elif k == "+>":
             ops.append(AddBelOp(f.term, f.loc, True))
+        elif k == "++":
+            ops.append(AddBelOp(f.term, f.loc, False, new_focus=True))
         elif k == "-":
             ops.append(DelBelOp(f.term, f.loc))
+        elif k == "--":
+            ops.append(DelBelOp(f.term, f.loc, new_focus=True))
         elif k == "-+":
             ops.append(UpdBelOp(f.term, f.loc))
         elif k == "action":

@@ -35,8 +35,15 @@ def _name(t: Term) -> str:
 
 @internal(".print")
 def ia_print(ag, it, s, trail, args):
-    ag.out(f"[{ag.name}] " + "".join([to_print_str(resolve(a, s)) for a in args]))
+    ag.out(f"[{ag.name}] " + "".join([_print_arg(a, s) for a in args]))
     return True
+
+
+def _print_arg(a: Term, s: dict) -> str:
+    t = resolve(a, s)
+    if type(t) is Var:  # as Jason's .print: an argument without a value is named and marked
+        return (a.name if type(a) is Var else t.name) + "<no-value>"
+    return to_print_str(t)
 
 
 INTERNAL_ACTIONS[".println"] = ia_print
@@ -174,21 +181,20 @@ def ia_wait(ag, it, s, trail, args):
     if type(a0) is int or type(a0) is float:
         ag._wait(it, Wait("timer", None, ag.clock() + int(a0 * 1_000_000)))
         return True
-    if type(a0) is str:
-        from stations.agentspeak.parser import parse_term
-        a0 = parse_term("{" + a0 + "}")
-    if type(a0) is not PlanTerm:
-        raise AslEvalError(f".wait expects a number of ms or an event {{+e}}, got {to_str(a0)}")
-    trig = a0.plan.trigger
+    trig = _trigger_arg(a0, ".wait")
     deadline = None
+    now = ag.clock()
     if len(args) > 1:
         t = resolve(args[1], s)
         if type(t) is int or type(t) is float:
-            deadline = ag.clock() + int(t * 1_000_000)
+            deadline = now + int(t * 1_000_000)
     w = Wait("event", None, deadline)
     w.trigger = TRIGGER_KIND[(trig.op, trig.type)]
     w.pattern = trig.literal
     w.scope = s
+    if len(args) > 2:  # Jason: with the elapsed-time argument a timeout is no failure
+        w.answer = args[2]
+        w.since = now
     ag._wait(it, w)
     if deadline is None:
         del ag._waiting[it.id]  # no timer: only the event wakes it
@@ -375,13 +381,91 @@ def ia_reverse(ag, it, s, trail, args):
     return unify(args[1], tuple(reversed(_list_arg(args, 0, s))), s, trail)
 
 
-@internal(".delete")
-def ia_delete(ag, it, s, trail, args):
-    """``.delete(X, L, R)``: R is L without the elements that unify with X."""
-    x = resolve(args[0], s)
-    lst = _list_arg(args, 1, s)
-    keep = tuple(e for e in lst if not unify(x, e, {}, None))
-    return unify(args[2], keep, s, trail)
+_AT_UNITS = (("s", "second", 1000), ("m", "minute", 60_000), ("h", "hour", 3_600_000), ("d", "day", 86_400_000))
+
+
+def _at_delay_ms(text: str) -> int:
+    """Jason's .at time: ``now +N`` with an optional unit (ms, s, m, h, d or their names)."""
+    t = text.strip()
+    if not t.startswith("now"):
+        raise AslEvalError(f".at: the time {text!r} is not 'now +N [unit]'")
+    t = t[3:].strip()
+    if not t.startswith("+"):
+        raise AslEvalError(f".at: the time {text!r} has no '+N'")
+    t = t[1:].strip()
+    num, _, unit = t.partition(" ")
+    try:
+        ms = int(num)
+    except ValueError:
+        raise AslEvalError(f".at: {num!r} in {text!r} is not a whole number") from None
+    unit = unit.strip()
+    for short, name, factor in _AT_UNITS:
+        if unit == short or unit.startswith(name):
+            return ms * factor
+    return ms
+
+
+@internal(".at")
+def ia_at(ag, it, s, trail, args):
+    """``.at("now +500 ms", {+!g})``: the event comes (as an external one) that much later."""
+    from stations.agentspeak.intentions import Event
+    when = resolve(args[0], s)
+    if type(when) is not str:
+        raise AslEvalError(f".at: the time must be a string, got {to_str(when)}")
+    delay = _at_delay_ms(when)
+    trig = _trigger_arg(resolve(args[1], s), ".at")
+    kind = TRIGGER_KIND[(trig.op, trig.type)]
+    lit = resolve(trig.literal, s)
+    if type(lit) is not Struct:
+        raise AslEvalError(f".at: {to_str(lit)} is not a literal")
+    ag.schedule_event(ag.clock() + delay * 1_000_000, Event(kind, lit, None))
+    return True
+
+
+def _trigger_arg(t, what: str):
+    if type(t) is str:
+        from stations.agentspeak.parser import parse_term
+        t = parse_term("{" + t + "}")
+    if type(t) is not PlanTerm:
+        raise AslEvalError(f"{what} expects an event such as {{+!g}}, got {to_str(t)}")
+    return t.plan.trigger
+
+
+@internal(".add_plan")
+def ia_add_plan(ag, it, s, trail, args):
+    """``.add_plan(P[, Source[, begin|end]])``: P a plan term, a plan as a string, or a list of
+    them; the label gets source(Source) (self by default); ``begin`` puts it before the others."""
+    from stations.agentspeak import ast
+    from stations.agentspeak.plans import compile_plan
+    from stations.agentspeak.unify import resolve_fresh
+    a = _r(args, s)
+    source = a[1] if len(a) > 1 else atom("self")
+    at_end = not (len(a) > 2 and to_str(a[2]) == "begin")
+    items = a[0] if type(a[0]) is tuple else (a[0],)
+    for p in items:
+        if type(p) is PlanTerm:
+            m = dict(s)  # the plan takes the values of this one's variables
+            decl = ast.map_plan(p.plan, lambda t: resolve_fresh(t, m))
+            ag.add_plan(compile_plan(decl, ag.internal_actions), at_end, source)
+        elif type(p) is str:
+            ag.add_plan(_unescape(p), at_end, source)
+        else:
+            raise AslEvalError(f".add_plan: {to_str(p)} is not a plan")
+    return True
+
+
+def _unescape(text: str) -> str:
+    # Jason keeps the character after each backslash
+    out = []
+    i = 0
+    while i < len(text):
+        c = text[i]
+        if c == "\\" and i + 1 < len(text):
+            i += 1
+            c = text[i]
+        out.append(c)
+        i += 1
+    return "".join(out)
 
 
 @internal(".union")
@@ -404,3 +488,7 @@ def ia_difference(ag, it, s, trail, args):
     a, b = _list_arg(args, 0, s), _list_arg(args, 1, s)
     from stations.agentspeak.query import _cmp_key
     return unify(args[2], tuple(sorted(dict.fromkeys(e for e in a if e not in b), key=_cmp_key)), s, trail)
+
+
+# the list, string and set actions added for Jason's standard library register themselves
+from stations.agentspeak import stdlib_lists  # noqa: E402,F401
