@@ -11,6 +11,7 @@ from pathlib import Path
 
 import zenoh
 
+from bus import flags
 from bus.errors import BusConfigError, zenoh_text
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -33,20 +34,18 @@ class BusOptions:
 
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     """Add --connect/--listen/--zenoh-config/--mode/--cell, the same on every command, checked at parse time."""
-    from geobdi import argtypes
-
     g = parser.add_argument_group("bus")
-    g.add_argument("--connect", "-e", action="append", default=[], metavar="ENDPOINT", type=argtypes.endpoint,
+    g.add_argument("--connect", "-e", action="append", default=[], metavar="ENDPOINT", type=flags.endpoint,
                    help=f"Zenoh endpoint to connect to, repeatable (default: the config file's, else "
                         f"{DEFAULT_ENDPOINT}, env {ENDPOINT_ENV})")
-    g.add_argument("--listen", "-l", action="append", default=[], metavar="ENDPOINT", type=argtypes.endpoint,
+    g.add_argument("--listen", "-l", action="append", default=[], metavar="ENDPOINT", type=flags.endpoint,
                    help="Zenoh endpoint to listen on, repeatable (default: the config file's)")
-    g.add_argument("--zenoh-config", type=argtypes.existing_file, default=None, metavar="FILE.json5",
+    g.add_argument("--zenoh-config", type=flags.existing_file, default=None, metavar="FILE.json5",
                    help="a Zenoh JSON5 config file; its endpoints hold unless --connect/--listen are given")
     g.add_argument("--mode", choices=("client", "peer"), default="client",
                    help="client: all traffic through the router (default); peer: also talk directly to the other "
                         "peers (lower latency; listens on tcp/127.0.0.1:0 unless --listen is given)")
-    g.add_argument("--cell", default=None, type=argtypes.cell_id,
+    g.add_argument("--cell", default=None, type=flags.cell_id,
                    help=f"cell id that partitions the keys (default {DEFAULT_CELL}, env {CELL_ENV})")
 
 

@@ -1,10 +1,29 @@
-"""Errors of the bus layer, each building its message from its fields."""
+"""The project's root exception and the errors of the bus layer, each building its message from its fields.
+
+GeobdiError and ConfigError live here, in the lowest layer, because every package (bus, stations,
+geometry_server and the geobdi CLI) derives its errors from them and the lower layers must not import
+the CLI; `geobdi.errors` re-exports both.
+"""
 
 from __future__ import annotations
 
 import re
 
-from geobdi.errors import GeobdiError
+
+class GeobdiError(Exception):
+    """Root of every error geobdi raises on purpose; its message is meant for the user."""
+
+
+class ConfigError(GeobdiError):
+    """A configuration value is missing or wrong; names the file and the key path."""
+
+    def __init__(self, path: str, key: str, problem: str) -> None:
+        self.path = path
+        self.key = key
+        self.problem = problem
+        where = f"{path}: {key}" if key else path
+        super().__init__(f"{where}: {problem}")
+
 
 # Zenoh appends the Rust source location to its messages (" at /root/.cargo/.../tcp.rs:61."), sometimes
 # several times, and wraps config errors in `Json5Err(Message { msg: "...", location: ... })`.

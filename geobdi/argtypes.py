@@ -9,19 +9,18 @@ recording path that is a directory), and before any network or heavy import happ
 from __future__ import annotations
 
 import math
-import re
 from argparse import ArgumentTypeError
 from collections.abc import Callable
 from pathlib import Path
+
+from bus.flags import PROTOCOLS_WITH_PORT, cell_id, endpoint, existing_file  # noqa: F401 - re-exported
 
 MAX_WAIT_S = 3600.0                  # a reply, a presence wait, a query: longer is a mistake, not a wish
 MAX_RUN_S = 30 * 24 * 3600.0         # a recording or a program run: a month
 MAX_OFFSET_S = 10 * 365 * 24 * 3600.0
 MAX_SPEED = 1000.0                   # replay time scale and simulated-motion speed-up
 MAX_SEED = 2**63 - 1
-PROTOCOLS_WITH_PORT = ("tcp", "udp", "tls", "quic", "ws")
 
-_ENDPOINT = re.compile(r"^(?P<proto>[A-Za-z][A-Za-z0-9+-]*)/(?P<address>[^?#]+)(\?[^#]*)?(#.*)?$")
 _SEGMENT_BAD = set("/*$?#@ ")
 
 
@@ -94,17 +93,6 @@ def port(text: str) -> int:
     return value
 
 
-def cell_id(text: str) -> str:
-    """A cell id: one key segment (bus.config.validate_cell)."""
-    from bus.config import validate_cell
-    from bus.errors import BusConfigError
-
-    try:
-        return validate_cell(text)
-    except BusConfigError as exc:
-        raise ArgumentTypeError(str(exc)) from None
-
-
 def name_segment(text: str) -> str:
     """A process name used as one key segment (presence tokens): no / * $ ? # @ or space, not empty."""
     if not text or any(c in _SEGMENT_BAD for c in text):
@@ -122,29 +110,6 @@ def key_expr(text: str) -> str:
         raise ArgumentTypeError(f"bad key expression {text!r}: segments separated by '/', none empty, "
                                 f"'*' and '**' only as whole segments") from None
     return text
-
-
-def endpoint(text: str) -> str:
-    """A Zenoh endpoint `<protocol>/<address>`; for tcp, udp, tls, quic and ws the address is HOST:PORT."""
-    m = _ENDPOINT.match(text)
-    if m is None:
-        raise ArgumentTypeError(f"bad endpoint {text!r}: expected <protocol>/<address>, e.g. tcp/127.0.0.1:7447")
-    if m["proto"] in PROTOCOLS_WITH_PORT:
-        host, sep, port_text = m["address"].rpartition(":")
-        if not sep or not host or not port_text.isdigit() or int(port_text) > 65535:
-            raise ArgumentTypeError(f"bad endpoint {text!r}: expected {m['proto']}/HOST:PORT with a port "
-                                    f"from 0 to 65535, e.g. {m['proto']}/127.0.0.1:7447")
-    return text
-
-
-def existing_file(text: str) -> Path:
-    """A file that exists (not a directory)."""
-    path = Path(text)
-    if path.is_dir():
-        raise ArgumentTypeError(f"{text}: is a directory, expected a file")
-    if not path.is_file():
-        raise ArgumentTypeError(f"{text}: no such file")
-    return path
 
 
 def output_file(*, make_parents: bool) -> Callable[[str], Path]:

@@ -1,20 +1,5 @@
-"""Where the project's own data lives: the default cell config and the recordings folder."""
+"""Where the project's own data lives, re-exported for the CLI; defined in bus.paths, below every domain package."""
 
-from pathlib import Path
+from bus.paths import CONFIGS, DEFAULT_CELL_CONFIG, RECORDINGS, ROOT, unused_path
 
-ROOT = Path(__file__).resolve().parent.parent
-CONFIGS = ROOT / "configs"
-DEFAULT_CELL_CONFIG = CONFIGS / "cell.toml"
-RECORDINGS = ROOT / "recordings"
-
-
-def unused_path(path: Path) -> Path:
-    """`path`, or `<stem>-2<suffix>`, `-3`, ... beside it: the first that does not exist yet.
-
-    Default recording names carry the time to the second; two runs in one second must not collide.
-    """
-    candidate, n = path, 1
-    while candidate.exists():
-        n += 1
-        candidate = path.with_name(f"{path.stem}-{n}{path.suffix}")
-    return candidate
+__all__ = ["CONFIGS", "DEFAULT_CELL_CONFIG", "RECORDINGS", "ROOT", "unused_path"]

@@ -50,7 +50,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from geobdi.errors import GeobdiError
+from bus.errors import GeobdiError
 from geometry_server.robots import Arm
 from geometry_server.shapes import Shape
 

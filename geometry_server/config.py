@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from geobdi.errors import ConfigError, GeobdiError
+from bus.errors import ConfigError, GeobdiError
 from geometry_server.shapes import Shape
 from geometry_server.transforms import from_xyz_rpy_deg
 

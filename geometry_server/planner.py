@@ -41,7 +41,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from geobdi.errors import GeobdiError
+from bus.errors import GeobdiError
 
 __all__ = [
     "PlannerOptions",

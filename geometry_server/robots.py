@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from geobdi.errors import GeobdiError
+from bus.errors import GeobdiError
 from geometry_server.shapes import Shape
 
 __all__ = [

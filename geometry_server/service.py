@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from geobdi.errors import GeobdiError
-from geobdi.paths import DEFAULT_CELL_CONFIG
+from bus.errors import GeobdiError
+from bus.paths import DEFAULT_CELL_CONFIG
 from geometry_server import abstractions as ab
 from geometry_server.changes import WAIT_TIMEOUT_S, WorldChanges
 from geometry_server.config import CellConfig, load_cell_config

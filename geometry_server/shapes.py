@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from geobdi.errors import GeobdiError
+from bus.errors import GeobdiError
 
 __all__ = ["Shape", "ShapeError"]
 

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from geobdi.errors import GeobdiError
+from bus.errors import GeobdiError
 from geometry_server.config import GoalSpec, PredicateConfig
 from geometry_server.facts import strip_reserved
 from geometry_server.robots import IkOptions

@@ -10,7 +10,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from geobdi.errors import GeobdiError
+from bus.errors import GeobdiError
 from geometry_server.collision import CollisionScene
 from geometry_server.config import BodyConfig, CellConfig, TypeSpec
 from geometry_server.robots import Arm, ArmSpec, load_arm

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from geobdi.errors import GeobdiError
+from bus.errors import GeobdiError
 
 
 @dataclass(frozen=True, slots=True)
