@@ -32,12 +32,20 @@ from stations.agentspeak.unify import (collect_vars, resolve, resolve_annots, re
 
 LOG = logging.getLogger(__name__)
 
+OBSERVED_KINDS = ("+belief", "-belief", "+intention", "+goal", "goal_achieved", "goal_failed",
+                  "intention_done", "intention_dropped")
+"""What ``Agent.observer`` is told: a belief added or removed; an intention started (by its event's
+literal and the plan chosen); an achievement goal adopted (plan chosen), achieved or failed (its
+``-!g`` posted, detail the error); an intention finished or dropped (detail why)."""
+
 
 class Agent:
     """An AgentSpeak agent. Build it (no I/O), then call ``step()`` from any loop.
 
     ``out`` receives every ``.print`` line, ``warn`` every warning (intention dropped, ...).
     ``clock`` returns nanoseconds (for ``.wait``); ``seed`` seeds ``.random``.
+    ``observer``, when set, is called ``observer(kind, literal, intention_id, detail)`` on every change
+    of the mind (see OBSERVED_KINDS); it runs on the agent's thread, so it must be quick.
     """
 
     def __init__(self, name: str, program: CompiledProgram | None = None, *,
@@ -80,6 +88,7 @@ class Agent:
         self.stop_requested = False
         self.cycles = 0
         self.errors: deque[AslRuntimeError] = deque(maxlen=100)  # the latest failures that dropped an intention
+        self.observer: Callable[[str, Struct | None, int, str], None] | None = None
         if program is not None:
             self.load(program)
 
@@ -295,6 +304,9 @@ class Agent:
         self._percepts = nd
 
     def _bel_event(self, kind: str, lit: Struct) -> None:
+        obs = self.observer
+        if obs is not None:
+            obs("+belief" if kind == ADD_BEL else "-belief", lit, 0, "")
         # Like Jason, an event nothing could handle is not queued.
         key = (kind, lit.functor, len(lit.args), lit.neg)
         if key in self.plans:
@@ -390,6 +402,8 @@ class Agent:
             it = Intention(next(self._ids))
             self.intentions[it.id] = it
             it.stack.append(Frame(chosen, s, lit, ev.handles))
+            if self.observer is not None:
+                self.observer("+intention", lit, it.id, chosen.name)
         elif ev.tco:
             fr = it.stack[-1]
             if fr.plan.atomic:
@@ -402,6 +416,8 @@ class Agent:
         else:
             fr = Frame(chosen, s, lit, ev.handles)
             it.stack.append(fr)
+        if ev.kind == ADD_ACH and self.observer is not None:
+            self.observer("+goal", lit, it.id, chosen.name)
         if chosen.atomic:
             it.atomic += 1
             self._atomic = it
@@ -512,6 +528,8 @@ class Agent:
             if stack:
                 stack[-1].pc += 1
             return
+        if fr.plan.kind == ADD_ACH and self.observer is not None:
+            self.observer("goal_achieved", fr.event, it.id, fr.plan.name)
         if stack:
             caller = stack[-1]
             ev = fr.event
@@ -534,6 +552,8 @@ class Agent:
     def _finish(self, it: Intention) -> None:
         it.state = DONE
         self.intentions.pop(it.id, None)
+        if self.observer is not None:
+            self.observer("intention_done", None, it.id, "")
         if self._atomic is it:
             self._atomic = None
 
@@ -635,6 +655,8 @@ class Agent:
             if (DEL_ACH, lit.functor, len(lit.args), lit.neg) in self.plans:
                 fl = Struct(lit.functor, lit.args, merge_annots(lit.annots, self._error_annots(f, it)), lit.neg)
                 self.events.append(Event(DEL_ACH, fl, it, handles=None))
+                if self.observer is not None:
+                    self.observer("goal_failed", lit, it.id if it is not None else 0, f.message)
                 if it is not None:
                     it.state = SUSPENDED
                 return
@@ -668,6 +690,8 @@ class Agent:
                 if k == ADD_ACH or k == ADD_TEST:  # a goal addition (achieve or test)
                     fl = Struct(lit.functor, lit.args, merge_annots(lit.annots, self._error_annots(f, it)), lit.neg)
                     self.events.append(Event(dk, fl, it, handles=fr))
+                    if self.observer is not None:
+                        self.observer("goal_failed", lit, it.id, f.message)
                     it.state = SUSPENDED
                     return
                 # a failure plan's frame, reached from a subgoal it called: Jason 3 would run
@@ -701,12 +725,14 @@ class Agent:
     def _drop(self, it: Intention, why: str | None) -> None:
         if why:
             self.warn(why)
-        self._drop_quiet(it)
+        self._drop_quiet(it, why or "")
 
-    def _drop_quiet(self, it: Intention) -> None:
+    def _drop_quiet(self, it: Intention, why: str = "") -> None:
         self._cancel_wait(it)
         it.state = DROPPED
         self.intentions.pop(it.id, None)
+        if self.observer is not None:
+            self.observer("intention_dropped", None, it.id, why)
         if self._atomic is it:
             self._atomic = None
         it.atomic = 0
