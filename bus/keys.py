@@ -3,6 +3,7 @@
     cell/<c>/agent/<name>/inbox        messages to an agent (AgentMessage)
     cell/<c>/agent/<name>/events       belief/goal/intention changes (AgentEvent)
     cell/<c>/plc/<station>/in | out    PLC I/O images (PlcImage)
+    cell/<c>/plc/<station>/status      PLC health: overruns, watchdog (PlcStatus)
     cell/<c>/geometry/int              the INT queryable (GeometryRequest -> GeometryReply)
     cell/<c>/geometry/world            arm joint states and body poses (WorldState)
     cell/<c>/geometry/audit            every served query with its reply (GeometryAudit)
@@ -47,6 +48,11 @@ def plc(cell: str, station: str, direction: str) -> str:
     if direction not in ("in", "out"):
         raise ValueError(f"PLC direction must be 'in' or 'out', not {direction!r}")
     return f"{root(cell)}/plc/{station}/{direction}"
+
+
+def plc_status(cell: str, station: str) -> str:
+    """A station PLC's health: scans, overruns, the watchdog."""
+    return f"{root(cell)}/plc/{station}/status"
 
 
 def geometry_int(cell: str) -> str:
@@ -130,6 +136,7 @@ TRAFFIC: tuple[tuple[tuple[str, ...], Traffic], ...] = (
     (("agent", "*", "events"), Traffic.DROP),
     (("plc", "*", "in"), Traffic.DROP),
     (("plc", "*", "out"), Traffic.DROP),
+    (("plc", "*", "status"), Traffic.BLOCK),
     (("geometry", "world"), Traffic.DROP),
     (("geometry", "audit"), Traffic.BLOCK),
     (("rfid", "*"), Traffic.BLOCK),

@@ -42,6 +42,21 @@ class PlcImage:
     signals: dict[str, Any] = field(default_factory=dict)
 
 
+@message("PlcStatus", 1)
+@dataclass(frozen=True, slots=True)
+class PlcStatus:
+    """A PLC's health: scans run, overruns, the watchdog's state and the forced inputs."""
+
+    station: str
+    scan: int
+    period_ms: float
+    overruns: int = 0
+    max_scan_us: float = 0.0   # the longest scan so far
+    tripped: bool = False      # the watchdog has driven the outputs safe (latched until a reset)
+    reason: str = ""           # why it tripped
+    forced: dict[str, Any] = field(default_factory=dict)
+
+
 @message("RfidEvent", 1)
 @dataclass(frozen=True, slots=True)
 class RfidEvent:

@@ -346,7 +346,8 @@ def parse_cell_config(data: dict[str, Any], path: str, catalog: Catalog, base_di
     """Validate the parsed TOML of a cell config; `base_dir` resolves the URDF paths."""
     r = _Reader(path)
     base_dir = Path(path).parent if base_dir is None else base_dir
-    r.table(data, "", ["schema", "catalog", "cell", "planner", "reasoning", "motion", "arms", "bodies", "predicates"])
+    r.table(data, "", ["schema", "catalog", "cell", "planner", "reasoning", "motion", "arms", "bodies", "predicates",
+                       "stations"])  # stations: read by stations.config
     if "schema" in data and data["schema"] != 1:
         raise r.fail("schema", f"unsupported schema {data['schema']!r} (this version reads 1)")
     cell = r.table(data.get("cell", {}), "cell", ["id", "near_distance_m", "slot_gap_m"])
