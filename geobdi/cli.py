@@ -20,7 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "log": ("geobdi.commands.log", "inspect, print and recover MCAP recordings"),
     "status": ("geobdi.commands.status", "list the processes alive in the cell"),
     "demo": ("geobdi.commands.demo", "the main job on the default cell"),
-    "agents": ("geobdi.commands.agents", "run or check AgentSpeak programs in one process"),
+    "agents": ("geobdi.commands.agents", "run or check AgentSpeak programs; print the §4 encapsulation"),
     "geometry": ("geobdi.commands.geometry", "run the geometry server (INT queries)"),
     "query": ("geobdi.commands.query", "ask the geometry server a geometric predicate"),
 }

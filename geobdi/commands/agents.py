@@ -6,6 +6,8 @@ Exit codes: 0 all idle (or .stopMAS), 1 parse error, 2 a file that cannot be rea
 UTF-8) or a bad flag, 3 limit (--max-cycles / --timeout).
 `geobdi agents check FILE.asl ...`: parse and report every error; exit 1 when there is one (2 when a
 file cannot be read).
+`geobdi agents encapsulation [--config CELL.toml]`: print the paper's §4 encapsulation (plans and
+action-rules) generated for every geometric predicate of the cell config; exit 2 on a bad config.
 """
 
 from __future__ import annotations
@@ -15,13 +17,14 @@ import sys
 from pathlib import Path
 
 from geobdi import argtypes
+from geobdi.paths import DEFAULT_CELL_CONFIG
 
 EXIT_PARSE_ERROR = 1
 EXIT_UNREADABLE = 2
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    sub = parser.add_subparsers(dest="agents_command", metavar="{run,check}")
+    sub = parser.add_subparsers(dest="agents_command", metavar="{run,check,encapsulation}")
     sub.required = True
     run_p = sub.add_parser("run", help="run agents until all are idle")
     run_p.add_argument("files", nargs="+", metavar="FILE.asl")
@@ -33,6 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                                                      "(default 0)")
     check_p = sub.add_parser("check", help="parse programs and report every error")
     check_p.add_argument("files", nargs="+", metavar="FILE.asl")
+    enc_p = sub.add_parser("encapsulation", help="print the §4 encapsulation of the cell's geometric predicates")
+    enc_p.add_argument("--config", type=argtypes.existing_file, default=DEFAULT_CELL_CONFIG,
+                       help="the cell config (TOML) whose [predicates] are encapsulated")
 
 
 def _read(path: str) -> str | None:
@@ -135,7 +141,17 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _encapsulation(args: argparse.Namespace) -> int:
+    from stations.encapsulation import load_encapsulation
+
+    _, text = load_encapsulation(args.config)
+    sys.stdout.write(text)
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     if args.agents_command == "check":
         return _check(args)
+    if args.agents_command == "encapsulation":
+        return _encapsulation(args)
     return _run(args)
