@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("geobdi.commands.demo", "the main job on the default cell"),
     "agents": ("geobdi.commands.agents", "run or check AgentSpeak programs; print the §4 encapsulation"),
     "geometry": ("geobdi.commands.geometry", "run the geometry server (INT queries)"),
+    "station": ("geobdi.commands.station", "run one station: its agent, its simulated PLC, its bus adapter"),
     "query": ("geobdi.commands.query", "ask the geometry server a geometric predicate"),
 }
 

@@ -191,13 +191,17 @@ class GeometryBridge:
         self._sol: tuple[str, tuple[str, ...]] | None = None
         self._post: list[Struct] = []
 
-    def install(self, agent: Agent, predicates: Iterable[GeometricPredicate]) -> None:
-        """Register INT (one arity per predicate arity), exec and post, and load the generated plans."""
-        predicates = tuple(predicates)
+    def register(self, agent: Agent, predicates: Iterable[GeometricPredicate]) -> None:
+        """Register INT (one arity per predicate arity), exec and post with the agent."""
         for arity in sorted({len(p.params) + 1 for p in predicates}):
             agent.register_evaluable("INT", arity, self.int_)
         agent.register_function("exec", self.exec_)
         agent.register_function("post", self.post_)
+
+    def install(self, agent: Agent, predicates: Iterable[GeometricPredicate]) -> None:
+        """register(), then load the generated plans and action-rules."""
+        predicates = tuple(predicates)
+        self.register(agent, predicates)
         agent.load(encapsulation_program(predicates))
 
     def _future(self) -> Future:

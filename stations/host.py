@@ -30,17 +30,19 @@ log = logging.getLogger(__name__)
 class AgentHost:
     """Hosts `agent` (built without a program, so that its initial beliefs are published too) on `bus`.
 
-    `on_stop` is called on the agent's thread when its loop ends (`.stopMAS`, or a failure of the loop).
+    `on_cycle` runs on the agent's thread before every cycle and at least every idle tick (the PLC's
+    heartbeat); `on_stop` is called there when the loop ends (`.stopMAS`, or a failure of the loop).
     """
 
     def __init__(self, bus: Bus, agent: Agent, clock: Clock, *, presence: PresenceWatch | None = None,
-                 idle_tick_s: float = 0.25, on_stop: Callable[[], None] | None = None) -> None:
+                 idle_tick_s: float = 0.25, on_cycle: Callable[[], None] | None = None,
+                 on_stop: Callable[[], None] | None = None) -> None:
         self.bus = bus
         self.agent = agent
         self.clock = clock
         self._own_presence = presence is None
         self.presence = presence if presence is not None else PresenceWatch(bus.session, bus.cell)
-        self.runner = AgentRunner(agent, clock, idle_tick_s=idle_tick_s, on_stop=on_stop)
+        self.runner = AgentRunner(agent, clock, idle_tick_s=idle_tick_s, on_cycle=on_cycle, on_stop=on_stop)
         self.transport = ZenohTransport(bus, agent.name, self.presence, self._deliver)
         self.outbox = Outbox(bus.put, f"{agent.name}-events")
         self._token: zenoh.LivelinessToken | None = None
@@ -49,15 +51,16 @@ class AgentHost:
         self.agent.deliver(message)
         self.runner.wake()
 
-    def setup(self, program: CompiledProgram | None = None) -> AgentHost:
-        """Load `program`, connect the agent to the bus, declare its presence; the agent does not run yet."""
+    def setup(self, *programs: CompiledProgram) -> AgentHost:
+        """Connect the agent to the bus, load `programs` (their initial beliefs are published), declare
+        its presence; the agent does not run yet."""
         if self._own_presence:
             self.presence.setup()
         self.transport.setup()
         self.agent.transport = self.transport
         self.outbox.setup()
         publish_events(self.agent, self.outbox, self.bus.cell)
-        if program is not None:
+        for program in programs:
             self.agent.load(program)
         self._token = declare_presence(self.bus.session, self.bus.cell, ROLE, self.agent.name)
         return self

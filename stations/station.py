@@ -1,0 +1,137 @@
+"""A station: one agent, its simulated PLC and its bus adapter, in one process.
+
+`Station(config, bus, clock, cell_config=...)` builds everything (no I/O); `setup()` connects it in an
+order that needs no sleeping: the PLC first (its I/O image exists, percepts are ready), then the
+agent's inbox, events and presence token (role `station`: peers that see it can reach it), then the
+agent's cycles and the PLC's scans start. The agent talks to
+
+* its PLC through actions (`setOutput`, `command`, `resetPlc`) that return the PLC's futures, and
+  through percepts (its inputs, `source(percept)`);
+* other agents through the Zenoh transport;
+* the geometry server through the §4 encapsulation (`!e_p`: INT, exec, post).
+
+Its loop feeds the PLC's watchdog on every cycle and at least every idle tick; a pending INT, a PLC
+action or a message round trip suspends only the intention that waits on it.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from concurrent.futures import Future
+from pathlib import Path
+
+from bus import keys
+from bus.session import Bus
+from geometry_server.client import GeometryClient
+from stations.agentspeak.agent import Agent
+from stations.agentspeak.plans import CompiledProgram
+from stations.agentspeak.terms import Struct, to_str
+from stations.clock import Clock
+from stations.config import StationConfig
+from stations.devices import build_devices
+from stations.encapsulation import GeometricPredicate, GeometryBridge, encapsulation_program
+from stations.host import AgentHost
+from stations.outbox import Outbox
+from stations.plc import environment
+from stations.plc.percepts import percepts
+from stations.plc.scan import Plc
+
+log = logging.getLogger(__name__)
+
+IDLE_TICK_S = 0.1
+"""An idle agent's loop wakes at least this often, to feed its PLC's watchdog (1 s by default)."""
+
+
+class UnknownAction(Exception):
+    """An action that is neither an action-rule nor one of the station's (the PLC's)."""
+
+    def __init__(self, station: str, action: Struct) -> None:
+        super().__init__(f"{station} has no action {to_str(action)} (the PLC's: {', '.join(environment.ACTIONS)})")
+
+
+class StationEnvironment:
+    """The agent's environment: the PLC's actions, each a future that wakes the agent when it completes."""
+
+    def __init__(self, name: str, plc: Plc, wake: Callable[..., None]) -> None:
+        self._name = name
+        self._plc = plc
+        self._wake = wake
+
+    def execute(self, agent_name: str, action: Struct) -> Future:
+        try:
+            return environment.execute(self._plc, action, self._wake)
+        except environment.NotAPlcAction:
+            raise UnknownAction(self._name, action) from None
+
+
+class Station:
+    """Agent + PLC + bus adapter of one station."""
+
+    def __init__(self, config: StationConfig, bus: Bus, clock: Clock, program: CompiledProgram,
+                 predicates: tuple[GeometricPredicate, ...] = (), *,
+                 out: Callable[[str], None] | None = None, on_stop: Callable[[], None] | None = None) -> None:
+        self.config = config
+        self.name = config.name
+        self.bus = bus
+        self.clock = clock
+        self._program = program
+        self._predicates = predicates
+        cell = bus.cell
+        self.outbox = Outbox(bus.put, f"{self.name}-plc")
+        self._plc_keys = {"in": keys.plc(cell, self.name, "in"), "out": keys.plc(cell, self.name, "out"),
+                          "status": keys.plc_status(cell, self.name)}
+        pc = config.plc
+        self.plc = Plc(pc, clock, build_devices(pc.devices, pc.tags), publish=self._publish_plc,
+                       on_inputs=self._on_inputs)
+        self.agent = Agent(self.name, None, clock=clock.sim_ns, out=out, warn=self._warn)
+        self.host = AgentHost(bus, self.agent, clock, idle_tick_s=IDLE_TICK_S, on_cycle=self.plc.heartbeat,
+                              on_stop=on_stop)
+        self.agent.environment = StationEnvironment(self.name, self.plc, self.host.runner.wake)
+        self.geometry = GeometryClient(bus, requester=self.name)
+        self.bridge = GeometryBridge(self.geometry.ask_async, timeout_s=config.geometry_timeout_s,
+                                     act_timeout_s=config.act_timeout_s, wake=self.host.runner.wake)
+
+    def _warn(self, line: str) -> None:
+        log.warning("%s", line)
+
+    def _publish_plc(self, kind: str, message: object) -> None:
+        # I/O images: the newest supersedes one not yet sent (DROP traffic); status changes all go out
+        if kind == "status":
+            self.outbox.post(self._plc_keys[kind], message)
+        else:
+            self.outbox.post_latest(self._plc_keys[kind], message)
+
+    def _on_inputs(self, inputs: dict, tripped: bool) -> None:
+        self.agent.set_percepts(percepts(inputs, tripped, self.config.plc.tags))
+        self.host.runner.wake()
+
+    def setup(self) -> Station:
+        """Connect and start: PLC scans, agent (inbox, events, presence, cycles), link watch."""
+        self.outbox.setup()
+        self._on_inputs(*self.plc.perceived())     # the agent starts with its PLC's inputs perceived
+        self.plc.setup()
+        programs = [self._program]
+        if self._predicates:
+            self.bridge.register(self.agent, self._predicates)
+            programs.append(encapsulation_program(self._predicates))
+        self.host.setup(*programs)
+        self.bus.watch_link(f"station {self.name}")
+        self.host.start()
+        return self
+
+    @property
+    def runner(self):
+        return self.host.runner
+
+    def shutdown(self) -> None:
+        """Stop the agent (its presence goes), then the PLC, then send what is queued."""
+        self.host.shutdown()
+        self.plc.shutdown()
+        self.geometry.close()
+        self.outbox.shutdown()
+
+
+def program_path(config: StationConfig, override: Path | None = None) -> Path:
+    """The agent program of a station: `override`, else the config's (default agents/NAME.asl)."""
+    return override if override is not None else config.program
