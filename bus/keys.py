@@ -2,6 +2,7 @@
 
     cell/<c>/agent/<name>/inbox        messages to an agent (AgentMessage)
     cell/<c>/agent/<name>/events       belief/goal/intention changes (AgentEvent)
+    cell/<c>/agent/<name>/mind         the agent's mind, a queryable (-> AgentMind)
     cell/<c>/plc/<station>/in | out    PLC I/O images (PlcImage)
     cell/<c>/plc/<station>/status      PLC health: overruns, watchdog (PlcStatus)
     cell/<c>/geometry/int              the INT queryable (GeometryRequest -> GeometryReply)
@@ -41,6 +42,11 @@ def agent_inbox(cell: str, agent: str) -> str:
 def agent_events(cell: str, agent: str) -> str:
     """Belief, goal and intention changes of one agent."""
     return f"{root(cell)}/agent/{agent}/events"
+
+
+def agent_mind(cell: str, agent: str) -> str:
+    """The queryable that answers with an agent's beliefs, events, intentions and PLC image."""
+    return f"{root(cell)}/agent/{agent}/mind"
 
 
 def plc(cell: str, station: str, direction: str) -> str:

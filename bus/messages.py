@@ -32,6 +32,19 @@ class AgentEvent:
     detail: str = ""
 
 
+@message("AgentMind", 1)
+@dataclass(frozen=True, slots=True)
+class AgentMind:
+    """An agent's mind at one cycle, the answer of its `mind` queryable (`geobdi inspect`)."""
+
+    agent: str
+    cycle: int
+    beliefs: tuple[str, ...] = ()          # literals as Jason text, annotations included
+    events: tuple[str, ...] = ()           # pending events, e.g. "+!moveTo(gr1)[source(ws1)]"
+    intentions: tuple[dict[str, Any], ...] = ()   # {"id", "state", "waiting", "stack": [{"plan", "at", "line"}, ...]}
+    plc: dict[str, Any] = field(default_factory=dict)   # {"scan", "inputs", "outputs", "forced", "tripped", ...}
+
+
 @message("PlcImage", 1)
 @dataclass(frozen=True, slots=True)
 class PlcImage:

@@ -8,7 +8,8 @@ agent's cycles and the PLC's scans start. The agent talks to
 * its PLC through actions (`setOutput`, `command`, `resetPlc`) that return the PLC's futures, and
   through percepts (its inputs, `source(percept)`);
 * other agents through the Zenoh transport;
-* the geometry server through the §4 encapsulation (`!e_p`: INT, exec, post).
+* the geometry server through the §4 encapsulation (`!e_p`: INT, exec, post);
+* an inspector through its `mind` queryable (stations.mind, `geobdi inspect`).
 
 Its loop feeds the PLC's watchdog on every cycle and at least every idle tick; a pending INT, a PLC
 action or a message round trip suspends only the intention that waits on it.
@@ -32,6 +33,7 @@ from stations.config import StationConfig
 from stations.devices import build_devices
 from stations.encapsulation import GeometricPredicate, GeometryBridge, encapsulation_program
 from stations.host import AgentHost
+from stations.mind import MindServer
 from stations.outbox import Outbox
 from stations.plc import environment
 from stations.plc.percepts import percepts
@@ -89,6 +91,7 @@ class Station:
                               on_stop=on_stop)
         self.agent.environment = StationEnvironment(self.name, self.plc, self.host.runner.wake)
         self.geometry = GeometryClient(bus, requester=self.name)
+        self.mind = MindServer(bus, self.agent, self.host.runner, self.plc.snapshot)
         self.bridge = GeometryBridge(self.geometry.ask_async, timeout_s=config.geometry_timeout_s,
                                      act_timeout_s=config.act_timeout_s, wake=self.host.runner.wake)
 
@@ -115,6 +118,7 @@ class Station:
         if self._predicates:
             self.bridge.register(self.agent, self._predicates)
             programs.append(encapsulation_program(self._predicates))
+        self.mind.setup()
         self.host.setup(*programs)
         self.bus.watch_link(f"station {self.name}")
         self.host.start()
@@ -126,6 +130,7 @@ class Station:
 
     def shutdown(self) -> None:
         """Stop the agent (its presence goes), then the PLC, then send what is queued."""
+        self.mind.shutdown()
         self.host.shutdown()
         self.plc.shutdown()
         self.geometry.close()
