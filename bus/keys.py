@@ -2,7 +2,9 @@
 
     cell/<c>/agent/<name>/inbox        messages to an agent (AgentMessage)
     cell/<c>/agent/<name>/events       belief/goal/intention changes (AgentEvent)
+    cell/<c>/agent/<name>/mind         the agent's mind, a queryable (-> AgentMind)
     cell/<c>/plc/<station>/in | out    PLC I/O images (PlcImage)
+    cell/<c>/plc/<station>/status      PLC health: overruns, watchdog (PlcStatus)
     cell/<c>/geometry/int              the INT queryable (GeometryRequest -> GeometryReply)
     cell/<c>/geometry/world            arm joint states and body poses (WorldState)
     cell/<c>/geometry/audit            every served query with its reply (GeometryAudit)
@@ -42,11 +44,21 @@ def agent_events(cell: str, agent: str) -> str:
     return f"{root(cell)}/agent/{agent}/events"
 
 
+def agent_mind(cell: str, agent: str) -> str:
+    """The queryable that answers with an agent's beliefs, events, intentions and PLC image."""
+    return f"{root(cell)}/agent/{agent}/mind"
+
+
 def plc(cell: str, station: str, direction: str) -> str:
     """A station PLC's input (`in`) or output (`out`) image."""
     if direction not in ("in", "out"):
         raise ValueError(f"PLC direction must be 'in' or 'out', not {direction!r}")
     return f"{root(cell)}/plc/{station}/{direction}"
+
+
+def plc_status(cell: str, station: str) -> str:
+    """A station PLC's health: scans, overruns, the watchdog."""
+    return f"{root(cell)}/plc/{station}/status"
 
 
 def geometry_int(cell: str) -> str:
@@ -130,6 +142,7 @@ TRAFFIC: tuple[tuple[tuple[str, ...], Traffic], ...] = (
     (("agent", "*", "events"), Traffic.DROP),
     (("plc", "*", "in"), Traffic.DROP),
     (("plc", "*", "out"), Traffic.DROP),
+    (("plc", "*", "status"), Traffic.BLOCK),
     (("geometry", "world"), Traffic.DROP),
     (("geometry", "audit"), Traffic.BLOCK),
     (("rfid", "*"), Traffic.BLOCK),

@@ -32,6 +32,19 @@ class AgentEvent:
     detail: str = ""
 
 
+@message("AgentMind", 1)
+@dataclass(frozen=True, slots=True)
+class AgentMind:
+    """An agent's mind at one cycle, the answer of its `mind` queryable (`geobdi inspect`)."""
+
+    agent: str
+    cycle: int
+    beliefs: tuple[str, ...] = ()          # literals as Jason text, annotations included
+    events: tuple[str, ...] = ()           # pending events, e.g. "+!moveTo(gr1)[source(ws1)]"
+    intentions: tuple[dict[str, Any], ...] = ()   # {"id", "state", "waiting", "stack": [{"plan", "at", "line"}, ...]}
+    plc: dict[str, Any] = field(default_factory=dict)   # {"scan", "inputs", "outputs", "forced", "tripped", ...}
+
+
 @message("PlcImage", 1)
 @dataclass(frozen=True, slots=True)
 class PlcImage:
@@ -40,6 +53,21 @@ class PlcImage:
     station: str
     scan: int
     signals: dict[str, Any] = field(default_factory=dict)
+
+
+@message("PlcStatus", 1)
+@dataclass(frozen=True, slots=True)
+class PlcStatus:
+    """A PLC's health: scans run, overruns, the watchdog's state and the forced inputs."""
+
+    station: str
+    scan: int
+    period_ms: float
+    overruns: int = 0
+    max_scan_us: float = 0.0   # the longest scan so far
+    tripped: bool = False      # the watchdog has driven the outputs safe (latched until a reset)
+    reason: str = ""           # why it tripped
+    forced: dict[str, Any] = field(default_factory=dict)
 
 
 @message("RfidEvent", 1)
