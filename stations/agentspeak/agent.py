@@ -342,6 +342,9 @@ class Agent:
         """A belief change of a body formula (Jason's ``intBels=sameFocus``): its event belongs
         to ``it``, which waits for it. Queued even when no plan is relevant: as in Jason, the
         intention goes on only once the event has had its turn."""
+        obs = self.observer
+        if obs is not None:
+            obs("+belief" if kind == ADD_BEL else "-belief", lit, it.id, "")
         self.events.append(Event(kind, lit, it, NOT_HANDLER, (kind, lit.functor, len(lit.args), lit.neg)))
         it.state = SUSPENDED
         if self._event_waiters:
