@@ -35,6 +35,8 @@ API (contract: /work/notes/geometry-interface.md):
     allow(a, b) / disallow(a, b) / allowed_pairs()
     set_arm_q(arm, q) / arm_q(arm) / arm_bodies(arm)
     is_valid(arm, q, ignore) / colliding_pairs(arm, q, ignore) / motion_valid(arm, q0, q1, resolution_rad, ignore)
+    validity_fn(arm, ignore, clear) / path_clear(arm, path, volumes, steps) / volumes_met(arm, q, volumes) / distance_to(arm, q, volume)
+    posed_shapes(arm, states)                     the arm's coal geometries posed at many states (swept volumes)
     clone()
 """
 
@@ -45,6 +47,7 @@ import math
 from collections import OrderedDict
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import coal
 import numpy as np
@@ -68,6 +71,26 @@ class SceneError(GeobdiError):
         self.name = name
         self.problem = problem
         super().__init__(f"collision scene: {name!r}: {problem}")
+
+
+class Volume(Protocol):
+    """A space an arm must keep out of (motion.SweptVolume): a coal broad-phase tree of its objects, the
+    callback that applies its security margin, and a bounding box (lo, hi) that contains it grown by that margin."""
+
+    tree: coal.BroadPhaseCollisionManager
+    objects: Sequence[coal.CollisionObject]
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def callback(self) -> coal.CollisionCallBackDefault: ...
+
+
+class Steps(Protocol):
+    """Steps per joint-space segment, and a bound on how far any point of the arm travels on it (motion.DenseSteps)."""
+
+    def __call__(self, q0: np.ndarray, q1: np.ndarray) -> int: ...
+
+    def travel_m(self, q0: np.ndarray, q1: np.ndarray) -> float: ...
 
 
 @dataclass(slots=True)
@@ -310,19 +333,79 @@ class CollisionScene:
             return False
         return all(chk.check(q0 + dq * (i / n)) for i in _bisection_order(n))
 
-    def validity_fn(self, arm: str, ignore: frozenset[str] = frozenset()):
-        """A `q -> bool` closure for the planner with the checker lookup hoisted out of the hot loop."""
+    def validity_fn(self, arm: str, ignore: frozenset[str] = frozenset(), clear: Sequence[Volume] = ()):
+        """A `q -> bool` closure for the planner with the checker lookup hoisted out of the hot loop.
+
+        `clear`: volumes the arm must also keep out of (the clearance of the other arms, motion.SweptVolume):
+        each is a coal tree collided with the arm's posed moving bodies in C++, with its own security margin."""
         scene = self
         ignore = frozenset(ignore)
         current = [scene._checker(arm, ignore)]
+        volumes = [(v.tree, v.callback()) for v in clear]  # own callbacks: this closure serves one thread
 
         def is_valid(q: np.ndarray) -> bool:
             chk = current[0]
             if chk.version != scene._version:
                 chk = current[0] = scene._checker(arm, ignore)
-            return chk.check(q)
+            return chk.check(q) and (not volumes or chk.clear_of(volumes))
 
         return is_valid
+
+    def path_clear(self, arm: str, path: Sequence[np.ndarray], volumes: Sequence[Volume], steps: Steps) -> bool:
+        """The arm keeps out of every volume along the joint-space polyline `path`, checked at `steps(q0, q1)`
+        equal steps per segment; a segment whose swept bounding box (the arm's bounding box at q0 grown by
+        how far any point can travel on it, steps.travel_m) misses a volume's box skips that volume."""
+        if not volumes:
+            return True
+        chk = self._checker(arm, frozenset())
+        vols = [(v.tree, v.callback(), v.lo, v.hi) for v in volumes]
+        q_first = np.asarray(path[0], dtype=float)
+        chk.pose(q_first)
+        if not chk.clear_of([(t, cb) for t, cb, _, _ in vols]):
+            return False
+        for q0, q1 in zip(path, path[1:]):
+            q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
+            grow = steps.travel_m(q0, q1)
+            chk.pose(q0)
+            lo, hi = chk.bounds()
+            lo, hi = lo - grow, hi + grow
+            near = [(t, cb) for t, cb, vlo, vhi in vols if bool(np.all(lo <= vhi) and np.all(vlo <= hi))]
+            if not near:
+                continue
+            n = steps(q0, q1)
+            for i in range(1, n + 1):
+                chk.pose(q0 + (q1 - q0) * (i / n))
+                if not chk.clear_of(near):
+                    return False
+        return True
+
+    def distance_to(self, arm: str, q: np.ndarray, volume: Volume) -> float:
+        """The distance from the arm's moving bodies at q to the nearest body of the volume (<= 0: they
+        overlap). Pair by pair: meant for small volumes (an arm at rest); coal's broad-phase distance query
+        was measured to overestimate (it returned 4-20 cm for pairs 1.5-5 cm apart)."""
+        chk = self._checker(arm, frozenset())
+        chk.pose(np.asarray(q, dtype=float))
+        request = coal.DistanceRequest()
+        best = np.inf
+        for obj, m in zip(chk.gmove.geometryObjects, chk.gmove_data.oMg):
+            tf = coal.Transform3s(m.rotation, m.translation)
+            for other in volume.objects:
+                d = coal.distance(obj.geometry, tf, other.collisionGeometry(), other.getTransform(), request,
+                                  coal.DistanceResult())
+                best = min(best, float(d))
+        return best
+
+    def posed_shapes(self, arm: str, states: Sequence[np.ndarray]) -> list[list[tuple[str, coal.CollisionGeometry, coal.Transform3s]]]:
+        """The arm's bodies (base, links, attached bodies) posed at each state: (name, coal geometry, world
+        transform), placed by pinocchio in C++ (for swept volumes: ~4x faster than posing them in Python)."""
+        chk = self._checker(arm, frozenset())
+        return [chk.placements(np.asarray(q, dtype=float)) for q in states]
+
+    def volumes_met(self, arm: str, q: np.ndarray, volumes: Sequence[Volume]) -> list[int]:
+        """The indices of the volumes the arm (its moving bodies) at q comes into, whatever else it touches."""
+        chk = self._checker(arm, frozenset())
+        chk.pose(np.asarray(q, dtype=float))
+        return [i for i, v in enumerate(volumes) if not chk.clear_of([(v.tree, v.callback())])]
 
     # ---- copying ----------------------------------------------------------------------------------
     def clone(self) -> CollisionScene:
@@ -448,6 +531,8 @@ class _ArmChecker:
                 self.self_pairs.append((a, c))
         self.gself_data = self.gself.createData()
         self.gmove_data = self.gmove.createData()
+        # Bounding-sphere radii about each moving body's placement (boxes, cylinders and spheres are centred there).
+        self.move_radii = np.array([b.shape.bounding_radius_m() for b in own if b.name != base])
         self.bpm = pin.BroadPhaseManager_DynamicAABBTreeCollisionManager(self.model, self.gmove, self.gmove_data)
         self.move_mgr = self.bpm.getManager()
 
@@ -482,6 +567,32 @@ class _ArmChecker:
         # The broad-phase manager refers to the geometry model/data: let it go first.
         self.move_mgr = None
         self.bpm = None
+
+    def placements(self, q: np.ndarray) -> list[tuple[str, coal.CollisionGeometry, coal.Transform3s]]:
+        pin.updateGeometryPlacements(self.model, self.data, self.gself, self.gself_data, q)
+        return [(name, obj.geometry, coal.Transform3s(m.rotation, m.translation))
+                for name, obj, m in zip(self.own_names, self.gself.geometryObjects, self.gself_data.oMg)]
+
+    def pose(self, q: np.ndarray) -> None:
+        """Place the moving bodies at q (check() does it too, when the self pairs are clear)."""
+        pin.forwardKinematics(self.model, self.data, q)
+        pin.updateGeometryPlacements(self.model, self.data, self.gmove, self.gmove_data)
+        self.bpm.update(False)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """A box around the moving bodies as last posed (their bounding spheres)."""
+        c = np.array([m.translation for m in self.gmove_data.oMg])
+        return (c - self.move_radii[:, None]).min(axis=0), (c + self.move_radii[:, None]).max(axis=0)
+
+    def clear_of(self, volumes: Sequence[tuple[coal.BroadPhaseCollisionManager, coal.CollisionCallBackDefault]]) -> bool:
+        """The moving bodies as last posed (by check() or pose()) keep out of every volume. The base is not
+        checked: it does not move, and the other arm's own plan kept its clearance from it."""
+        for tree, cb in volumes:
+            cb.data.clear()
+            tree.collide(self.move_mgr, cb)
+            if cb.data.result.isCollision():
+                return False
+        return True
 
     def moved(self, bodies: list[_Body]) -> None:
         for b in bodies:

@@ -12,13 +12,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from geometry_server.config import PlannerSettings
-from geometry_server.facts import literal, substitute
-from geometry_server.motion import SweptVolume
-from geometry_server.planner import PlannerOptions, PlanResult, Trajectory, interpolate_path, plan_motion, time_parameterise
+from geometry_server.facts import literal, split_annotation, substitute
+from geometry_server.motion import DenseSteps, SweptVolume, dense_steps
+from geometry_server.planner import PlannerOptions, PlanResult, Trajectory, path_valid, plan_motion, time_parameterise
 from geometry_server.smp import IkCache, QueryError, SmpGoal, Task, smp_goals
 from geometry_server.world import World
 
-__all__ = ["IntResult", "GoalCheck", "Interface", "EXACT", "BOUNDED"]
+__all__ = ["IntResult", "GoalCheck", "Interface", "EXACT", "BOUNDED", "MOVING"]
 
 log = logging.getLogger(__name__)
 
@@ -26,11 +26,15 @@ EXACT = "exact"
 """obsAll annotation: every goal pose of SMP collides with the obstacle."""
 BOUNDED = "bounded"
 """obsAll annotation: no plan with the obstacle present within the budget, one without it."""
+MOVING = "moving"
+"""obsAll annotation: the obstacle is an arm whose motion in flight is in the way (its reservation): the start
+pose, every goal or every plan found meets it. Transient: act waits for that motion to end and plans again."""
 
 # OMPL takes its seeds from one process-wide generator that plan_motion re-seeds: two plans at once in
 # two threads would interleave seeds. Plans are short (ms); serialising them keeps every answer a
 # function of its request and world only (the world lock is not held meanwhile, see service.py).
 _PLAN_LOCK = threading.Lock()
+_CLEARANCE_SLACK_M = 1e-4  # a reduced clearance sits this far inside the start's (goal's) own distance
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,8 +70,16 @@ class IntResult:
     details: dict = field(default_factory=dict)
 
     @property
+    def transient(self) -> bool:
+        """False because of a motion in flight (an obsAll(..)[moving] fact): the answer may change when it ends."""
+        return not self.ok and any(split_annotation(f)[1] == MOVING for f in self.facts)
+
+    @property
     def phi(self) -> tuple[str, ...]:
-        """Φ⊤ (on true) or Φ⊥ (on false) of the predicate, ground with the query's constants (paper §4)."""
+        """Φ⊤ (on true) or Φ⊥ (on false) of the predicate, ground with the query's constants (paper §4). None
+        for a transient false: another arm's motion in flight says nothing lasting about the predicate."""
+        if self.transient:
+            return ()
         templates = self.task.pred.phi_true if self.ok else self.task.pred.phi_false
         return tuple(substitute(t, self.task.bindings) for t in templates)
 
@@ -104,6 +116,9 @@ class Interface:
         self.reservations = reservations
         self.ik_cache = IkCache()
         self.cache_tag: object = None  # which random stream IK drew from (bound(): the request's seed)
+        self._steps: dict[str, tuple[int, DenseSteps]] = {}
+        self._rest: dict[str, tuple[int, SweptVolume]] = {}  # arm -> (world.version, its volume at rest)
+        self.clearance: dict[str, float] = {}  # arm at rest -> the (smaller) clearance this task keeps from it
 
     def bound(
         self,
@@ -123,7 +138,84 @@ class Interface:
         other.obs_options = replace(self.obs_options, seed=seed)
         res = list(reservations)
         other.reservations = lambda: res
+        other._steps = {}
+        other._rest = {}
+        other.clearance = {}
         return other
+
+    # ---- the reservations of the other arms' motions in flight (geometry_server.motion) --------------
+    def moving(self) -> set[str]:
+        """The arms with a motion in flight (a reservation)."""
+        return {sv.arm for sv in self.reservations()}
+
+    def volumes(self, arm: str, ignore: frozenset[str] = frozenset()) -> list[SweptVolume]:
+        """What `arm` keeps its clearance from: each other arm's reservation when it moves, else the arm as it
+        stands (at `clearance[b]` when the task starts or must end closer than the margin); not those in `ignore`."""
+        reserved = {sv.arm: sv for sv in self.reservations()}
+        out = []
+        for b in self.world.arms:
+            if b == arm or b in ignore:
+                continue
+            if b in reserved:
+                out.append(reserved[b])
+                continue
+            rest = self.at_rest(b)
+            c = self.clearance.get(b)
+            out.append(rest if c is None else rest.with_security(c))
+        return out
+
+    def at_rest(self, arm: str) -> SweptVolume:
+        """The volume of `arm` where it stands (cached until the world changes)."""
+        cached = self._rest.get(arm)
+        if cached is None or cached[0] != self.world.version:
+            cached = self._rest[arm] = (self.world.version, SweptVolume.at_rest(self.world, arm, self.world.config.motion.swept_margin_m))
+        return cached[1]
+
+    def clearances(self, task: Task, goals: Sequence[SmpGoal]) -> dict[str, float]:
+        """The clearance the task keeps from each arm at rest: the full one (swept_margin_m + δ), unless the
+        arm starts closer than that, or every usable goal is closer (two arms over neighbouring rack slots):
+        then as close as it starts or as its farthest usable goal, whichever is less. So a motion never
+        brings the arm closer to a resting one than the margin, or than it is at its start or goal."""
+        w, arm = self.world, task.arm
+        moving = self.moving()
+        out: dict[str, float] = {}
+        for b in w.arms:
+            if b == arm or b in moving:
+                continue
+            rest = self.at_rest(b)
+            full = rest.security_m
+
+            def gap(q: np.ndarray) -> float:
+                return w.scene.distance_to(arm, q, rest) if w.scene.volumes_met(arm, q, [rest]) else full
+
+            limit = min(full, gap(w.arm_q(arm)))
+            usable = [g.q for g in goals if w.scene.is_valid(arm, g.q)]
+            best = 0.0 if usable else full
+            for q in usable:
+                best = max(best, gap(q))
+                if best >= full:
+                    break
+            limit = min(limit, best)
+            if limit < full:
+                out[b] = max(0.0, limit - _CLEARANCE_SLACK_M)
+        return out
+
+    def dense_steps(self, arm: str) -> DenseSteps:
+        """How finely a path of `arm` is checked against the other arms' volumes (motion.dense_steps)."""
+        cached = self._steps.get(arm)
+        if cached is None or cached[0] != self.world.version:
+            fine = self.options.resolution_rad / self.options.verify_factor
+            cached = self._steps[arm] = (self.world.version, dense_steps(self.world, arm, fine))
+        return cached[1]
+
+    def path_check(self, arm: str, ignore: frozenset[str] = frozenset()) -> Callable[[Sequence[np.ndarray]], bool] | None:
+        """path -> the path keeps out of the other arms' volumes, at dense_steps (planner.plan_motion's
+        `verify`); None with no other arm."""
+        volumes = self.volumes(arm, ignore)
+        if not volumes:
+            return None
+        steps, scene = self.dense_steps(arm), self.world.scene
+        return lambda path: scene.path_clear(arm, path, volumes, steps)
 
     # ---- validity with an obstacle "removed" ---------------------------------------------------------
     def validity(self, arm: str, ignore: frozenset[str] = frozenset()) -> Callable[[np.ndarray], bool]:
@@ -132,15 +224,7 @@ class Interface:
         bodies: set[str] = set()
         for o in ignore:
             bodies.update([o] if o in w.arms else w.bodies_of(o))
-        scene_fn = w.scene.validity_fn(arm, frozenset(bodies))
-        sweeps = [sv for sv in self.reservations() if sv.arm != arm and sv.arm not in ignore]
-        if not sweeps:
-            return scene_fn
-
-        def valid(q: np.ndarray) -> bool:
-            return scene_fn(q) and not any(sv.hits_arm(w, arm, q) for sv in sweeps)
-
-        return valid
+        return w.scene.validity_fn(arm, frozenset(bodies), clear=self.volumes(arm, ignore))
 
     def candidates(self, task: Task) -> set[str]:
         """Objects that may be named as obstructions: other arms (with what they carry) and free movable objects."""
@@ -153,9 +237,11 @@ class Interface:
 
     def check_goal(self, task: Task, goal: SmpGoal, candidates: set[str]) -> GoalCheck:
         w = self.world
-        sweeps = [sv for sv in self.reservations() if sv.arm != task.arm]
-        if w.scene.is_valid(task.arm, goal.q) and not any(sv.hits_arm(w, task.arm, goal.q) for sv in sweeps):
-            return GoalCheck(goal, frozenset(), (), False, False)  # the common case: no need for the pair list
+        volumes = self.volumes(task.arm)
+        met = w.scene.volumes_met(task.arm, goal.q, volumes) if volumes else []
+        moving = frozenset(volumes[i].arm for i in met)  # within another arm's reservation: that arm is in the way
+        if w.scene.is_valid(task.arm, goal.q):
+            return GoalCheck(goal, moving, (), False, False)  # the common case: no need for the pair list
         mine = set(w.scene.arm_bodies(task.arm))
         blockers: set[str] = set()
         static: list[str] = []
@@ -174,15 +260,14 @@ class Interface:
                 blockers.add(sym)
             else:
                 static.append(other)
-        for sv in sweeps:
-            if sv.hits_arm(w, task.arm, goal.q):
-                blockers.add(sv.arm)
+        blockers.update(moving)
         return GoalCheck(goal, frozenset(blockers), tuple(sorted(set(static))), self_hit, hits_target)
 
     def _plan(self, task: Task, goals: Sequence[np.ndarray], ignore: frozenset[str], options: PlannerOptions) -> PlanResult:
         arm = self.world.arms[task.arm]
         with _PLAN_LOCK:
-            return plan_motion(self.validity(task.arm, ignore), self.world.arm_q(task.arm), list(goals), arm.lower, arm.upper, options)
+            return plan_motion(self.validity(task.arm, ignore), self.world.arm_q(task.arm), list(goals), arm.lower, arm.upper,
+                               options, verify=self.path_check(task.arm, ignore))
 
     # ---- INT --------------------------------------------------------------------------------------
     def evaluate(self, task: Task) -> IntResult:
@@ -190,6 +275,7 @@ class Interface:
         t0 = time.perf_counter()
         w = self.world
         details: dict = {}
+        self.clearance = {}
 
         def done(ok: bool, facts: list[str], reason: str, plan: PlanResult | None = None) -> IntResult:
             details["total_ms"] = (time.perf_counter() - t0) * 1e3
@@ -221,14 +307,17 @@ class Interface:
         if not smp.goals:
             return done(False, [literal("unreachable", task.pred.name, *task.obs_args)],
                         f"no IK solution for any of the {smp.poses} goal pose(s) of {task}")
+        self.clearance = self.clearances(task, smp.goals)
+        if self.clearance:
+            details["clearance_m"] = dict(self.clearance)
         cands = self.candidates(task)
         checks = [self.check_goal(task, g, cands) for g in smp.goals]
         free = [c.goal.q for c in checks if c.free]
         details["free_goals"] = len(free)
         start_ok = self.validity(task.arm)(q0)
         if not start_ok:
-            pairs = w.scene.colliding_pairs(task.arm, q0)
-            return done(False, [], f"{task.arm} is in collision where it stands: {pairs[:4]}")
+            facts, reason = self._blocked_start(task, q0)
+            return done(False, facts, reason)
 
         plan: PlanResult | None = None
         if free:
@@ -258,10 +347,34 @@ class Interface:
                 return done(True, [], f"found while explaining ({res.reason})", res)
             exact = all(o in c.blockers for c in checks)
             facts.append(self._obs_some(task, o))
-            facts.append(literal("obsAll", o, task.pred.name, *task.obs_args, annotation=EXACT if exact else BOUNDED))
+            kind = MOVING if o in self.moving() else EXACT if exact else BOUNDED
+            facts.append(literal("obsAll", o, task.pred.name, *task.obs_args, annotation=kind))
         details.update(explain_ms=(time.perf_counter() - t_explain) * 1e3, explained=tried)
         reason = self._reason(task, checks, plan, facts)
         return done(False, facts, reason)
+
+    def _blocked_start(self, task: Task, q0: np.ndarray) -> tuple[list[str], str]:
+        """Why the arm cannot start where it stands: the reservation of another arm's motion in flight (a fact
+        naming that arm), a collision (the pairs), or both."""
+        w = self.world
+        volumes = self.volumes(task.arm)
+        met = [volumes[i] for i in w.scene.volumes_met(task.arm, q0, volumes)] if volumes else []
+        facts: list[str] = []
+        parts: list[str] = []
+        for sv in met:
+            if not sv.moving:  # clearances() keeps the start's own distance: only rounding can land here
+                parts.append(f"{task.arm} stands {sv.security_m * 100:.1f} cm or closer to {sv.arm}")
+                continue
+            facts.append(literal("obsAll", sv.arm, task.pred.name, *task.obs_args, annotation=MOVING))
+            parts.append(f"{task.arm} stands within the reservation of {sv.arm}'s motion in flight (its swept volume "
+                         f"+ {sv.security_m * 100:.1f} cm): it can start when that motion has ended")
+        pairs = w.scene.colliding_pairs(task.arm, q0)
+        if pairs:
+            shown = ", ".join(f"{a}/{b}" for a, b in pairs[:4]) + (f" and {len(pairs) - 4} more" if len(pairs) > 4 else "")
+            parts.append(f"{task.arm} is in collision where it stands: {shown}")
+        if not parts:  # the validity check and the diagnosis disagree: say so rather than print nothing
+            parts.append(f"{task.arm}'s current pose fails the validity check")
+        return facts, "; ".join(parts)
 
     def _line_blockers(self, task: Task, free: Sequence[np.ndarray], cands: set[str], steps: int = 24) -> list[str]:
         """Candidate obstacles met on the straight joint-space lines to the free goals (the plan a planner
@@ -287,9 +400,9 @@ class Interface:
         return literal("obsSome", o, task.pred.name, *task.obs_args)
 
     def _path_valid_with_all(self, task: Task, path: Sequence[np.ndarray]) -> bool:
-        valid = self.validity(task.arm)
         fine = self.options.resolution_rad / self.options.verify_factor
-        return all(valid(q) for q in interpolate_path(path, fine))
+        check = self.path_check(task.arm)
+        return path_valid(self.validity(task.arm), path, fine) and (check is None or check(path))
 
     def _reason(self, task: Task, checks: Sequence[GoalCheck], plan: PlanResult | None, facts: list[str]) -> str:
         n = len(checks)
@@ -307,6 +420,11 @@ class Interface:
         blockers = sorted({o for c in checks for o in c.blockers})
         if blockers:
             parts.append(f"goals blocked by {', '.join(blockers)}")
+        moving = sorted({split_annotation(f)[0].split("(", 1)[1].split(",", 1)[0] for f in facts
+                         if split_annotation(f)[1] == MOVING})
+        if moving:
+            parts.append(f"in the way of the motion in flight of {', '.join(moving)} (its swept volume + clearance): "
+                         "ask again when it has ended")
         if plan is not None and not plan.ok:
             parts.append(f"planner: {plan.status}: {plan.reason}")
         if not facts and not parts:

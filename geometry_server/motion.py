@@ -2,28 +2,33 @@
 
 Safety policy, and why: two arms whose workspaces overlap (coll(k1, k2) is true in the default cell)
 must never touch. Serialising them would be safe but would forbid what the cell is for (k1 at the
-rack while k2 works at ws2). Instead every accepted motion *reserves its swept volume*: the boxes of
-the arm's links and carried bodies at configurations sampled densely along the whole trajectory,
-inflated by `swept_margin_m`. A plan for another arm is accepted only if none of its states touch a
-reservation in force (and the arm at rest is checked at its current configuration, as always). The
-plan is searched on a snapshot of the world without the lock (so motions keep publishing); under the
-world lock the service then re-checks it against the world and every reservation in force (densely if
-the world's layout changed, else against the reservations made since the snapshot) and reserves, in
-one step (service.GeometryService._still_valid). So at every instant each
-moving arm is inside its own reservation, and every other arm's path was checked against it:
-they cannot touch. A reservation ends when its motion ends (the arm then rests at its final
-configuration, which the reservation contained). Planning against the whole trajectory rather than
-its remaining part is conservative; it keeps the argument simple and needs no time in the check.
+rack while k2 works at ws2). Instead every accepted motion *reserves its swept volume*: the arm's
+links and carried bodies along its whole trajectory, inflated by `swept_margin_m` (m). A plan for
+another arm is accepted only if none of its states come into a reservation in force (and the arm at
+rest is checked at its current configuration, as always: two arms at rest may stand closer than m,
+e.g. over neighbouring rack slots). The plan is searched on a snapshot of the world without the lock
+(so motions keep publishing); under the world lock the service then re-checks it against the world
+and every reservation in force and reserves, in one step (service.GeometryService._still_valid). So
+at every instant each moving arm is inside its own reservation, and every other arm's path was
+checked against it: a moving arm and an arm that moved while it moved never come closer than m. A
+reservation ends when its motion ends (the arm then rests at its final configuration, which the
+reservation contained). Planning against the whole trajectory rather than its remaining part is
+conservative; it keeps the argument simple and needs no time in the check.
 
-Sampling: between two samples no point of the arm moves more than 2 * margin (each joint step is
-scaled by a conservative lever arm from that joint to the arm's far end), so every point of the real
-swept volume is within `margin` of a sampled box. The boxes are inflated by 2 * margin: one margin
-covers that sampling, the other the other arm's own check resolution (plans are re-checked at
-resolution_rad / 4, a few millimetres of travel between checks).
+Discretisation, and why the reservation is not coarser than it must be: a reservation holds the
+arm's real collision shapes at sampled configurations, and a probe counts as inside it when it comes
+closer than `security_m` = m + δ to one of them (coal's exact security margin, a Minkowski sum with a
+ball, not inflated boxes whose corners would stick out). δ = m / 4 (5 mm for 2 cm) bounds how far any
+point of an arm moves between two consecutive states (`dense_steps`: each joint step scaled by a
+conservative lever arm from that joint to the arm's far end); the reservation is sampled at those
+states, and a plan is verified at the same density. So every point of a real motion is within δ/2 of
+a sampled state, every point of the other arm's real path within δ/2 of a checked one, and the two
+keep m between them, not more.
 """
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import threading
@@ -39,7 +44,8 @@ from geometry_server.planner import Trajectory
 from geometry_server.shapes import Shape
 from geometry_server.world import World
 
-__all__ = ["Clock", "RealClock", "FakeClock", "SweptVolume", "arm_geometry", "run_motion", "MotionRecord"]
+__all__ = ["Clock", "RealClock", "FakeClock", "SweptVolume", "arm_geometry", "clearance_m", "DenseSteps", "dense_steps", "dense_states",
+           "run_motion", "MotionRecord"]
 
 log = logging.getLogger(__name__)
 
@@ -79,13 +85,22 @@ class FakeClock:
         time.sleep(0)  # let other threads run
 
 
-def _inflate(shape: Shape, margin_m: float) -> coal.CollisionGeometry:
+STEP_FRACTION = 0.25
+"""δ / m: how far (at most) any point of an arm moves between two consecutive states of a motion."""
+
+
+def clearance_m(margin_m: float) -> float:
+    """The security margin of a volume: the clearance m plus δ for the two discretisations (module docstring)."""
+    return margin_m * (1.0 + STEP_FRACTION)
+
+
+def _geometry(shape: Shape) -> coal.CollisionGeometry:
     if shape.kind == "box":
-        return coal.Box(*(s + 2 * margin_m for s in shape.size))
+        return coal.Box(*shape.size)
     if shape.kind == "cylinder":
         r, h = shape.size
-        return coal.Cylinder(r + margin_m, h + 2 * margin_m)
-    return coal.Sphere(shape.size[0] + margin_m)
+        return coal.Cylinder(r, h)
+    return coal.Sphere(shape.size[0])
 
 
 def _tf(pose: np.ndarray) -> coal.Transform3s:
@@ -123,50 +138,126 @@ def _levers_m(world: World, arm: str) -> np.ndarray:
     return np.array([radius - c for c in chain])
 
 
-class SweptVolume:
-    """The reservation of one motion in flight: inflated boxes of the arm along its whole trajectory."""
+class DenseSteps:
+    """How finely a straight joint-space segment q0 -> q1 of one arm is checked (and reserved): in equal steps
+    in which no joint moves more than `fine_rad` and no point of the arm (with what it carries now) more
+    than `step_m`; `travel_m` bounds how far any point moves along the whole segment."""
 
-    def __init__(self, world: World, arm: str, trajectory: Trajectory, margin_m: float) -> None:
+    def __init__(self, levers_m: np.ndarray, fine_rad: float, step_m: float) -> None:
+        self.levers_m = levers_m
+        self.fine_rad = fine_rad
+        self.step_m = step_m
+
+    def travel_m(self, q0: np.ndarray, q1: np.ndarray) -> float:
+        return float(np.abs(np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float)) @ self.levers_m)
+
+    def __call__(self, q0: np.ndarray, q1: np.ndarray) -> int:
+        d = np.abs(np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float))
+        return max(1, math.ceil(max(float(d.max()) / self.fine_rad, float(d @ self.levers_m) / self.step_m) - 1e-12))
+
+
+def dense_steps(world: World, arm: str, fine_rad: float | None = None) -> DenseSteps:
+    """The DenseSteps of `arm` in `world`: step δ = STEP_FRACTION * swept_margin_m, joints at most `fine_rad`
+    (default: the planner's resolution / its verify factor)."""
+    from geometry_server.planner import PlannerOptions
+
+    if fine_rad is None:
+        fine_rad = world.config.planner.resolution_rad / PlannerOptions().verify_factor
+    return DenseSteps(_levers_m(world, arm), fine_rad, STEP_FRACTION * world.config.motion.swept_margin_m)
+
+
+def dense_states(path: Sequence[np.ndarray], steps: DenseSteps) -> list[np.ndarray]:
+    """The states of a path at `steps` per segment, the first waypoint included."""
+    out = [np.asarray(path[0], dtype=float)]
+    for q0, q1 in zip(path, path[1:]):
+        q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
+        n = steps(q0, q1)
+        out.extend(q0 + (q1 - q0) * (i / n) for i in range(1, n + 1))
+    return out
+
+
+class SweptVolume:
+    """The space a moving arm keeps: its bodies at sampled configurations, which nothing may come closer to than
+    `security_m` (module docstring): the reservation of a motion, its trajectory's states at `steps` per
+    segment (default dense_steps). Read-only once built, so threads may share it."""
+
+    def __init__(self, world: World, arm: str, trajectory: Trajectory, margin_m: float,
+                 steps: DenseSteps | None = None) -> None:
+        self.trajectory: Trajectory | None = trajectory
+        self._build(world, arm, dense_states(trajectory.waypoints, steps if steps is not None else dense_steps(world, arm)),
+                    margin_m)
+
+    @classmethod
+    def at_rest(cls, world: World, arm: str, margin_m: float) -> SweptVolume:
+        """The volume of an arm standing where it is (what a plan of another arm keeps its clearance from)."""
+        out = object.__new__(cls)
+        out.trajectory = None
+        out._build(world, arm, [world.arm_q(arm)], margin_m)
+        return out
+
+    def with_security(self, security_m: float) -> SweptVolume:
+        """The same volume kept at a smaller distance (shares the tree, whose boxes are grown for the largest)."""
+        if not 0.0 <= security_m <= self._grown_m:
+            raise ValueError(f"security {security_m} m outside [0, {self._grown_m}] m")
+        out = copy.copy(self)
+        out.security_m = security_m
+        return out
+
+    def _build(self, world: World, arm: str, samples: list[np.ndarray], margin_m: float) -> None:
         self.arm = arm
-        self.trajectory = trajectory
         self.margin_m = margin_m
-        levers = _levers_m(world, arm)
-        samples: list[np.ndarray] = [trajectory.waypoints[0]]
-        for q0, q1 in zip(trajectory.waypoints, trajectory.waypoints[1:]):
-            travel = float(np.abs(q1 - q0) @ levers)  # upper bound on any point's displacement
-            n = max(1, math.ceil(travel / (2.0 * margin_m)))
-            samples.extend(q0 + (q1 - q0) * (i / n) for i in range(1, n + 1))
+        self.security_m = self._grown_m = clearance_m(margin_m)
         self.samples = samples
-        self._tree = coal.DynamicAABBTreeCollisionManager()
+        self.final_q = np.array(self.samples[-1], dtype=float)
+        self.tree = coal.DynamicAABBTreeCollisionManager()
         self._objects: list[coal.CollisionObject] = []  # keep them alive as long as the tree
-        geoms: dict[str, coal.CollisionGeometry] = {}
-        for q in samples:
-            for name, shape, pose in arm_geometry(world, arm, q):
-                g = geoms.get(name)
-                if g is None:
-                    g = geoms[name] = _inflate(shape, 2.0 * margin_m)
-                obj = coal.CollisionObject(g, _tf(pose))
+        grow = self.security_m
+        base = world.arms[arm].link_names[0]
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        for k, posed in enumerate(world.scene.posed_shapes(arm, self.samples)):
+            for name, geometry, tf in posed:
+                if k and name == base:
+                    continue  # the base does not move: once is enough
+                obj = coal.CollisionObject(geometry, tf)
                 obj.computeAABB()
+                # The broad phase must hand every pair closer than security_m to the narrow phase, which
+                # applies the exact margin: grow the box the tree sorts by (getAABB is a reference into obj).
+                box = obj.getAABB()
+                box.expand(grow)
+                lo, hi = np.minimum(lo, box.min_), np.maximum(hi, box.max_)
                 self._objects.append(obj)
-                self._tree.registerObject(obj)
-        self._tree.setup()
-        self._probe_geoms: dict[tuple[str, tuple], coal.CollisionGeometry] = {}
+        self.lo, self.hi = lo, hi  # the volume's bounding box, grown by security: a cheap first test
+        self.tree.registerObjects(self._objects)
+        self.tree.setup()
 
     @property
     def boxes(self) -> int:
         return len(self._objects)
 
+    @property
+    def objects(self) -> list[coal.CollisionObject]:
+        """The posed real shapes (their AABBs grown by the security margin)."""
+        return self._objects
+
+    @property
+    def moving(self) -> bool:
+        """A reservation of a motion in flight (else: an arm at rest)."""
+        return self.trajectory is not None
+
+    def callback(self) -> coal.CollisionCallBackDefault:
+        """A fresh broad-phase callback that applies the security margin (one per thread: it holds results)."""
+        cb = coal.CollisionCallBackDefault()
+        cb.data.request.security_margin = self.security_m
+        return cb
+
     def hits(self, bodies: Sequence[tuple[str, Shape, np.ndarray]]) -> bool:
-        """Does any of these posed shapes touch the reservation?"""
-        for name, shape, pose in bodies:
-            key = (shape.kind, shape.size)
-            g = self._probe_geoms.get(key)  # type: ignore[arg-type]
-            if g is None:
-                g = self._probe_geoms[key] = _inflate(shape, 0.0)  # type: ignore[index]
-            obj = coal.CollisionObject(g, _tf(pose))
+        """Does any of these posed shapes come closer than security_m to the volume?"""
+        cb = self.callback()
+        for _, shape, pose in bodies:
+            obj = coal.CollisionObject(_geometry(shape), _tf(pose))
             obj.computeAABB()
-            cb = coal.CollisionCallBackDefault()
-            self._tree.collide(obj, cb)
+            cb.data.clear()
+            self.tree.collide(obj, cb)
             if cb.data.result.isCollision():
                 return True
         return False

@@ -222,8 +222,13 @@ def plan_motion(
     lower: np.ndarray,
     upper: np.ndarray,
     options: PlannerOptions = PlannerOptions(),
+    verify: Callable[[Sequence[np.ndarray]], bool] | None = None,
 ) -> PlanResult:
-    """Plan from `start` to any of `goals` (joint vectors) in the box [lower, upper]."""
+    """Plan from `start` to any of `goals` (joint vectors) in the box [lower, upper].
+
+    The path returned is the one verified: every state at resolution_rad / verify_factor per joint is
+    valid, and `verify(path)` holds when given (the service: the other arms' volumes, checked at a density
+    bounded in metres, geometry_server.collision.CollisionScene.path_clear)."""
     t_start = time.perf_counter()
     lower = np.asarray(lower, dtype=float)
     upper = np.asarray(upper, dtype=float)
@@ -276,8 +281,9 @@ def plan_motion(
             return result(PlanStatus.SOLVED, "already at a goal", (start, g), i)
     if options.try_direct:
         for i, g in sorted(valid_goals, key=lambda ig: float(np.max(np.abs(ig[1] - start)))):
-            if path_valid(counted, (start, g), fine):
-                return result(PlanStatus.SOLVED, "straight line", interpolate_path((start, g), options.interpolate_max_step_rad), i)
+            line = interpolate_path((start, g), options.interpolate_max_step_rad)
+            if path_valid(counted, line, fine) and (verify is None or verify(line)):
+                return result(PlanStatus.SOLVED, "straight line", line, i)
 
     resolution = options.resolution_rad
     last_reason = ""
@@ -288,9 +294,9 @@ def plan_motion(
         raw, reason = _solve_ompl(counted, start, [g for _, g in valid_goals], lower, upper, options, resolution, remaining_s, options.seed + attempt)
         if raw is None:
             return result(PlanStatus.TIMEOUT, reason)
-        if path_valid(counted, raw, fine):
+        path = interpolate_path(raw, options.interpolate_max_step_rad)
+        if path_valid(counted, path, fine) and (verify is None or verify(path)):
             goal_index = min(valid_goals, key=lambda ig: float(np.max(np.abs(ig[1] - raw[-1]))))[0]
-            path = interpolate_path(raw, options.interpolate_max_step_rad)
             why = f"{options.planner}, {len(raw)} states after simplification" + (f", re-planned {attempt}x at finer resolution" if attempt else "")
             return result(PlanStatus.SOLVED, why, path, goal_index)
         last_reason = f"path failed the re-check at {fine:.4g} rad (planned at {resolution:.4g} rad)"

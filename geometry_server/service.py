@@ -33,10 +33,10 @@ from geometry_server.changes import WAIT_TIMEOUT_S, WorldChanges
 from geometry_server.config import CellConfig, load_cell_config
 from geometry_server.facts import literal, split_annotation
 from geometry_server.interface import Interface, IntResult
-from geometry_server.motion import Clock, RealClock, SweptVolume, run_motion, world_state
+from geometry_server.motion import Clock, RealClock, SweptVolume, dense_steps, run_motion, world_state
 from geometry_server.smp import QueryError, parse_task
 from geometry_server import requests as fields
-from geometry_server.planner import interpolate_path
+from geometry_server.planner import path_valid
 from geometry_server.world import World, WorldError
 
 __all__ = ["GeometryService", "KINDS"]
@@ -167,6 +167,10 @@ class GeometryService(WorldChanges):
             result, _, _ = self._evaluate(req)
         return _int_reply(result)
 
+    def _fine_rad(self) -> float:
+        """The resolution plans are verified at (and their reservations sampled at, with motion.dense_steps)."""
+        return self.interface.options.resolution_rad / self.interface.options.verify_factor
+
     def _target_bodies(self, task) -> frozenset[str]:
         t = task.target
         return frozenset() if t in self.config.arms[task.arm].poses_rad else frozenset(self.world.bodies_of(t))
@@ -184,16 +188,25 @@ class GeometryService(WorldChanges):
         before, now = self._target_pose(snap, task), self._target_pose(w, task)
         if (before is None) != (now is None) or (before is not None and not np.allclose(before, now, atol=1e-9)):
             return False  # the target moved: the goals are stale
-        fine = self.interface.options.resolution_rad / self.interface.options.verify_factor
-        states = interpolate_path(result.path, fine)
+        fine = self._fine_rad()
         if w.layout_version != snap.layout_version:
-            valid = self.interface.bound(w, rng=np.random.default_rng(0), seed=0,
-                                         reservations=list(self._reservations.values())).validity(arm)
-            return all(valid(q) for q in states)
-        # Only arms following reserved motions moved since the snapshot; the plan avoids those reservations.
-        # Reservations made since then were not checked against this plan: check them now.
-        new = [sv for a, sv in self._reservations.items() if a != arm and all(sv is not o for o in seen)]
-        return not any(sv.hits_arm(w, arm, q) for sv in new for q in states)
+            iface = self.interface.bound(w, rng=np.random.default_rng(0), seed=0,
+                                         reservations=list(self._reservations.values()))
+            iface.clearance = dict(result.details.get("clearance_m", {}))  # what the plan was made to keep
+            check = iface.path_check(arm)
+            return path_valid(iface.validity(arm), result.path, fine) and (check is None or check(result.path))
+        # Only arms following reserved motions moved since the snapshot, and the plan avoids those
+        # reservations. Check what it has not seen: reservations made since, and an arm that is somewhere
+        # else than in the snapshot without a reservation the plan saw (it moved and stopped meanwhile).
+        unseen = [sv for a, sv in self._reservations.items() if a != arm and all(sv is not o for o in seen)]
+        for other in w.arms:
+            if other == arm or other in self._reservations:
+                continue
+            q = w.arm_q(other)
+            if not np.allclose(q, snap.arm_q(other), atol=1e-12) and \
+                    not any(o.arm == other and np.allclose(q, o.final_q, atol=1e-9) for o in seen):
+                return False
+        return not unseen or w.scene.path_clear(arm, result.path, unseen, dense_steps(w, arm, fine))
 
     def _do_act(self, req: dict) -> dict:
         """INT, then exec SOL and post(): one atomic step for the arm (paper §4). Replies after the motion."""
@@ -214,7 +227,8 @@ class GeometryService(WorldChanges):
                     if result.ok:
                         assert result.trajectory is not None
                         # Depends only on the arm and what it carries, which cannot change while we hold its lock.
-                        sv = SweptVolume(snap, arm, result.trajectory, self.config.motion.swept_margin_m)
+                        sv = SweptVolume(snap, arm, result.trajectory, self.config.motion.swept_margin_m,
+                                         dense_steps(snap, arm, self._fine_rad()))
                         with self.world.lock:
                             if self._still_valid(task, result, snap, seen):
                                 self._reservations[arm] = sv

@@ -60,7 +60,8 @@ def test_a_reservation_blocks_plans_through_the_motion_in_flight(monkeypatch) ->
     with service.world.lock:
         service._reservations["k1"] = SweptVolume(service.world, "k1", traj, service.config.motion.swept_margin_m)
     r2 = service.handle({"kind": "int", "pred": "canMov", "args": ["k2", "curr", "gr1"]})
-    assert not r2["ok"] and "obsAll(k1,canMov,k2,gr1)[exact]" in r2["facts"]
+    # the motion in flight is named as what is in the way; no lasting Φ⊥ (it may hold when the motion ends)
+    assert not r2["ok"] and "obsAll(k1,canMov,k2,gr1)[moving]" in r2["facts"] and r2["phi"] == []
     assert service.handle({"kind": "int", "pred": "canMov", "args": ["k2", "curr", "gr4"]})["ok"]
     # a body may not be dropped into it either (the request waits, then gives up; here: short timeout)
     import geometry_server.changes as changes

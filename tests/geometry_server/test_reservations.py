@@ -1,0 +1,209 @@
+"""Motions in flight and the arms beside them: a reservation is the swept volume inflated by the margin, no
+coarser; an arm that stands in one is told so and waits; two arms sent home at once keep the margin."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+
+import coal
+import numpy as np
+import pytest
+
+from geobdi.paths import DEFAULT_CELL_CONFIG
+from geometry_server import abstractions as ab
+from geometry_server.config import load_cell_config
+from geometry_server.motion import STEP_FRACTION, RealClock, SweptVolume, dense_states, dense_steps
+from geometry_server.planner import Trajectory
+from geometry_server.service import GeometryService
+from geometry_server.shapes import Shape
+from geometry_server.world import World
+
+MARGIN_M = 0.02  # swept_margin_m of the default cell
+
+
+def _service(speed_factor: float = 1000.0, publish_hz: float | None = None, on_world=None) -> GeometryService:
+    config = load_cell_config(DEFAULT_CELL_CONFIG)
+    assert config.motion.swept_margin_m == MARGIN_M
+    if publish_hz is not None:  # a denser world stream, so the recorded states sample the motions finely
+        config = dataclasses.replace(config, motion=dataclasses.replace(config.motion, publish_hz=publish_hz))
+    return GeometryService(World.from_config(config), seed=0, speed_factor=speed_factor, clock=RealClock(),
+                           on_world=on_world)
+
+
+def _put(service: GeometryService, arm: str, target: str) -> None:
+    """Put the arm where canMov(arm, curr, target) goes (set_q: no motion needed)."""
+    r = service.handle({"kind": "int", "pred": "canMov", "args": [arm, "curr", target]})
+    assert r["ok"], r["reason"]
+    assert service.handle({"kind": "set_q", "arm": arm, "q": r["plan"]["waypoints"][-1]})["ok"]
+
+
+def _distance(world: World, q1, q2) -> float:
+    """The distance between k1 and k2 (links and carried tools) at q1, q2, with coal's exact distance."""
+    g1, g2 = ab._Geometry(world, "k1"), ab._Geometry(world, "k2")
+    best = np.inf
+    for ga, pa in zip(g1.geoms, g1.poses(np.asarray(q1, dtype=float))):
+        for gb, pb in zip(g2.geoms, g2.poses(np.asarray(q2, dtype=float))):
+            d = coal.distance(ga, ab._coal_tf(pa), gb, ab._coal_tf(pb), coal.DistanceRequest(), coal.DistanceResult())
+            best = min(best, float(d))
+    return best
+
+
+def _home_trajectory(service: GeometryService, arm: str) -> Trajectory:
+    r = service.handle({"kind": "int", "pred": "canMov", "args": [arm, "curr", "home"]})
+    assert r["ok"], r["reason"]
+    return Trajectory(tuple(np.array(q) for q in r["plan"]["waypoints"]), tuple(r["plan"]["times"]))
+
+
+def test_a_reservation_is_the_swept_volume_inflated_by_the_margin_and_no_more() -> None:
+    """Probe spheres at known distances from k2's motion slot5 -> home: inside the margin they are in the
+    reservation; a few millimetres beyond the margin (the old reservation reached ~5 cm) they are not."""
+    service = _service()
+    _put(service, "k2", "slot5")
+    w = service.world
+    traj = _home_trajectory(service, "k2")
+    sv = SweptVolume(w, "k2", traj, MARGIN_M)
+    # the real swept volume, sampled four times finer than the reservation is, in one coal tree; "closer than
+    # s" is a collision with security margin s (exact in the narrow phase; the boxes are grown for the broad one)
+    fine = dense_states(traj.waypoints, dense_steps(w, "k2", 0.005 / 4))
+    geo = ab._Geometry(w, "k2")
+    truth = coal.DynamicAABBTreeCollisionManager()
+    keep = []
+    for q in fine:
+        for g, p in zip(geo.geoms, geo.poses(q)):
+            obj = coal.CollisionObject(g, ab._coal_tf(p))
+            obj.computeAABB()
+            obj.getAABB().expand(0.05)
+            keep.append(obj)
+    truth.registerObjects(keep)
+    truth.setup()
+    radius = 0.002
+
+    def closer_than(point: np.ndarray, s: float) -> bool:
+        probe = coal.CollisionObject(coal.Sphere(radius), coal.Transform3s(np.eye(3), point))
+        probe.computeAABB()
+        cb = coal.CollisionCallBackDefault()
+        cb.data.request.security_margin = s
+        truth.collide(probe, cb)
+        return cb.data.result.isCollision()
+
+    # points straight out from the faces of the forearm and wrist boxes at three instants of the motion
+    checked = {"in": 0, "out": 0}
+    for t in np.linspace(0.2, 0.8, 3) * traj.duration_s:
+        boxes = w.arms["k2"].collision_boxes(traj.at(t))
+        for link in ("k2/link_3", "k2/link_4", "k2/link_5"):
+            shape, pose = boxes[link]
+            for axis in range(3):
+                for sign in (1.0, -1.0):
+                    normal = pose[:3, axis] * sign
+                    face = pose[:3, 3] + normal * shape.size[axis] / 2
+                    for offset in (0.012, 0.03, 0.04):
+                        point = face + normal * (offset + radius)
+                        hit = sv.hits([("probe", Shape("sphere", (radius,)), _at(point))])
+                        if closer_than(point, MARGIN_M - 0.001):
+                            assert hit, f"{point} is inside the margin of the motion, but not in its reservation"
+                            checked["in"] += 1
+                        elif not closer_than(point, MARGIN_M * (1 + STEP_FRACTION) + 0.001):
+                            assert not hit, f"{point} is beyond margin + {STEP_FRACTION:g} margin of the motion, yet reserved"
+                            checked["out"] += 1
+    assert checked["in"] >= 10 and checked["out"] >= 10, checked
+
+
+def _at(point: np.ndarray) -> np.ndarray:
+    pose = np.eye(4)
+    pose[:3, 3] = point
+    return pose
+
+
+@pytest.mark.parametrize("k1_over", ["gr1", "gr3"])
+def test_an_arm_beside_a_motion_is_not_in_its_reservation(k1_over: str) -> None:
+    """The issue's case: k1 over gr1 (gr3), 5 cm from k2 over slot5; k2 moving home. k1 stands clear of the
+    motion, so INT does not call it "in collision where it stands" (it was: reason `[]`, Φ⊥ ~reachable)."""
+    service = _service()
+    _put(service, "k1", k1_over)
+    _put(service, "k2", "slot5")
+    w = service.world
+    assert _distance(w, w.arm_q("k1"), w.arm_q("k2")) > 0.045
+    with w.lock:  # k2 "in flight" home: its reservation in force, without the motion
+        service._reservations["k2"] = SweptVolume(w, "k2", _home_trajectory(service, "k2"), MARGIN_M)
+    r = service.handle({"kind": "int", "pred": "canMov", "args": ["k1", "curr", "home"]})
+    assert "where it stands" not in r["reason"], r["reason"]
+    assert r["ok"] or "obsAll(k2,canMov,k1,home)[moving]" in r["facts"], (r["facts"], r["reason"])
+    assert r["phi"] == (["reachable(k1,home)"] if r["ok"] else [])
+
+
+def test_a_start_in_a_reservation_names_the_moving_arm_and_act_waits_for_it() -> None:
+    """k1 over gr2 stands 1.2 cm from k2 over slot5, so inside the reservation of k2's motion home: INT says
+    so (a fact naming k2, no Φ⊥), and act waits for that motion to end, then plans again."""
+    service = _service(speed_factor=1.0)
+    _put(service, "k1", "gr2")
+    _put(service, "k2", "slot5")
+    replies: dict = {}
+    mover = threading.Thread(target=lambda: replies.update(
+        k2=service.handle({"kind": "act", "pred": "canMov", "args": ["k2", "curr", "home"]})))
+    mover.start()
+    try:
+        deadline = time.monotonic() + 30
+        while "k2" not in service.reservations():
+            assert time.monotonic() < deadline and "k2" not in replies, replies.get("k2")
+            time.sleep(0.002)
+        r = service.handle({"kind": "int", "pred": "canMov", "args": ["k1", "curr", "home"]})
+        assert "k2" in service.reservations(), "k2's motion ended before the question: make it slower"
+        assert not r["ok"] and r["facts"] == ["obsAll(k2,canMov,k1,home)[moving]"], r
+        assert "k2's motion in flight" in r["reason"] and "[]" not in r["reason"]
+        assert r["phi"] == []  # nothing lasting about reachability
+        act = service.handle({"kind": "act", "pred": "canMov", "args": ["k1", "curr", "home"]})
+    finally:
+        mover.join(60)
+    assert replies["k2"]["ok"], replies["k2"]["reason"]
+    assert act["ok"], act["reason"]
+    assert act["waited_s"] > 0 and act["facts"][0] == "at(k1,home)"
+
+
+NEIGHBOURS = [
+    ("gr1", "slot5"), ("gr3", "slot5"), ("gr2", "slot6"), ("gr2", "gr4"),  # diagonal: ~5 cm apart at rest
+    ("gr2", "slot5"), ("gr1", "slot6"), ("gr3", "gr4"),  # straight across the rack: closer than the margin
+]
+
+
+def test_both_arms_sent_home_at_once_from_neighbouring_slots_keep_the_margin() -> None:
+    """Many times, both arms at once (k2 0 or 20 ms later): both get home, and no recorded joint state
+    brings them closer than the margin, or, for arms that rest closer than that, than they rested."""
+    states: list[dict] = []
+    service = _service(speed_factor=4.0, publish_hz=200.0, on_world=states.append)
+    w = service.world
+    step_m = STEP_FRACTION * MARGIN_M
+    runs = 0
+    for k1_over, k2_over in NEIGHBOURS:
+        for stagger_s in (0.0, 0.02):
+            for arm in ("k1", "k2"):
+                assert service.handle({"kind": "set_q", "arm": arm, "q": "home"})["ok"]
+            _put(service, "k1", k1_over)
+            _put(service, "k2", k2_over)
+            rest_m = _distance(w, w.arm_q("k1"), w.arm_q("k2"))
+            states.clear()
+            replies: dict = {}
+            start = threading.Barrier(2)
+
+            def home(arm: str, delay_s: float) -> None:
+                start.wait()
+                time.sleep(delay_s)
+                replies[arm] = service.handle({"kind": "act", "pred": "canMov", "args": [arm, "curr", "home"]})
+
+            threads = [threading.Thread(target=home, args=("k1", 0.0)), threading.Thread(target=home, args=("k2", stagger_s))]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join(60)
+            case = f"k1 over {k1_over}, k2 over {k2_over}, k2 {stagger_s * 1e3:.0f} ms later"
+            for arm in ("k1", "k2"):
+                assert replies[arm]["ok"], (case, arm, replies[arm]["reason"], replies[arm]["facts"])
+                assert replies[arm]["facts"][0] == f"at({arm},home)"
+            assert len(states) >= 10, case
+            # k2 may have to wait for k1 (or k1 for k2); a start beside a motion keeps its own distance
+            floor = MARGIN_M if rest_m >= MARGIN_M else rest_m - step_m / 2 - 1e-4
+            closest = min(_distance(w, st["joints"]["k1"], st["joints"]["k2"]) for st in states)
+            assert closest >= floor, f"{case}: {closest * 1e3:.1f} mm apart (rested {rest_m * 1e3:.1f} mm apart)"
+            runs += 1
+    assert runs == 14
