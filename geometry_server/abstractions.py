@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 from dataclasses import dataclass, field
 from enum import StrEnum
 
 import coal
 import numpy as np
 
+from geometry_server.budget import Budget
 from geometry_server.facts import literal
 from geometry_server.shapes import Shape
 from geometry_server.world import World
@@ -273,7 +275,8 @@ def _first_contact(ga: _Geometry, pa: list[np.ndarray], gb: _Geometry, pb: list[
     return None
 
 
-def coll(world: World, a: str, b: str, rng: np.random.Generator, samples: int | None = None) -> CollAnswer:
+def coll(world: World, a: str, b: str, rng: np.random.Generator, samples: int | None = None,
+         budget: Budget | None = None) -> CollAnswer:
     """coll(a, b) (paper §5): is there a pose of a and a pose of b in which their geometry intersects?
 
     Configuration spaces: an arm's is its joint box (with what it carries now); an object an arm carries
@@ -283,11 +286,12 @@ def coll(world: World, a: str, b: str, rng: np.random.Generator, samples: int | 
     then whether the arm can fold onto what it carries (self-collision), the tool/flange contact excluded.
     Order: disjoint reach spheres prove false; otherwise sample (half uniformly, half aimed by IK at the
     other object) until a witness is found or the budget is spent (unknown). The witness maps each arm
-    whose configuration was sampled to its joint vector.
+    whose configuration was sampled to its joint vector. `budget` (the request's time budget) ends the
+    sampling early: the answer is then unknown, and says so; the server stopping raises budget.Cancelled.
     """
     if a == b:
         raise ValueError("coll needs two different objects")
-    budget = world.config.reasoning.coll_samples if samples is None else samples
+    n_samples = world.config.reasoning.coll_samples if samples is None else samples
     ca, ra = reach_sphere(world, a)
     cb, rb = reach_sphere(world, b)
     gap = float(np.linalg.norm(ca - cb)) - ra - rb
@@ -304,7 +308,14 @@ def coll(world: World, a: str, b: str, rng: np.random.Generator, samples: int | 
         return CollAnswer(a, b, CollStatus.FALSE, proof="neither object can move and their shapes are disjoint", samples=1)
     ga = _Geometry(world, a, exclude=frozenset(world.bodies_of(b)) if b not in world.arms else frozenset())
     gb = _Geometry(world, b, exclude=frozenset(world.bodies_of(a)) if a not in world.arms else frozenset())
-    for i in range(budget):
+    for i in range(n_samples):
+        time.sleep(0)  # let a waiting request have the GIL now rather than after the switch interval
+        if budget is not None and budget.expired():
+            if budget.stopped:
+                budget.check("coll sampling")  # the server stops: Cancelled
+            return CollAnswer(a, b, CollStatus.UNKNOWN, samples=i, proof=(
+                f"bounds overlap; no witness in {i} samples (the request's time budget of {budget.seconds:g} s "
+                f"ended the {n_samples} asked for)"))
         if oa == ob:
             qa = qb = world.arms[oa].random_q(rng)
         else:
@@ -314,7 +325,7 @@ def coll(world: World, a: str, b: str, rng: np.random.Generator, samples: int | 
         if hit:
             witness = {arm: [float(x) for x in q] for arm, q in ((oa, qa), (ob, qb)) if arm is not None and q is not None}
             return CollAnswer(a, b, CollStatus.TRUE, witness=witness, touching=hit, samples=i + 1)
-    return CollAnswer(a, b, CollStatus.UNKNOWN, proof=f"bounds overlap; no witness in {budget} samples", samples=budget)
+    return CollAnswer(a, b, CollStatus.UNKNOWN, proof=f"bounds overlap; no witness in {n_samples} samples", samples=n_samples)
 
 
 def _sample_q(world: World, arm_name: str | None, other: _Geometry, other_q: np.ndarray | None,

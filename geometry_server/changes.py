@@ -3,7 +3,8 @@
 A change takes the locks of every arm it concerns (`_change`), so no moving arm's carried geometry or
 target changes under it, and never puts a body into the swept volume of a motion in flight
 (`_apply_clear`). The methods use GeometryService's state (world, config, arm locks, reservations,
-the targets of acts in progress, the named pose of each arm); see geometry_server.service.
+the targets of acts in progress, the named pose of each arm, the stop event that ends every wait when the
+server shuts down); see geometry_server.service.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from geometry_server import abstractions as ab
+from geometry_server.budget import Cancelled
 from geometry_server import requests as fields
 from geometry_server.config import pose_from_list
 from geometry_server.facts import literal
@@ -80,8 +82,11 @@ class WorldChanges:
             taken: list[threading.Lock] = []
             try:
                 for lk in locks:
-                    if not lk.acquire(timeout=max(0.0, deadline - time.monotonic())):
-                        raise WorldError(f"waited {WAIT_TIMEOUT_S:.0f} s for {', '.join(sorted(arms))} to stop moving")
+                    while not lk.acquire(timeout=min(0.1, max(0.0, deadline - time.monotonic()))):
+                        if self._stop.is_set():
+                            raise Cancelled("waiting for an arm to stop moving")
+                        if time.monotonic() >= deadline:
+                            raise WorldError(f"waited {WAIT_TIMEOUT_S:.0f} s for {', '.join(sorted(arms))} to stop moving")
                     taken.append(lk)
                 with self.world.lock:
                     if self._concerned(names()) <= arms:
@@ -148,6 +153,8 @@ class WorldChanges:
             if not hit:
                 return
             revert()
+            if self._stop.is_set():
+                raise Cancelled("waiting for a motion in flight to end")
             if time.monotonic() >= deadline:
                 raise WorldError(f"{names[0]} would land in the path of {hit[0]}'s motion in flight")
             self._changed.wait(timeout=0.5)

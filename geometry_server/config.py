@@ -180,6 +180,38 @@ class MotionSettings:
 
 
 @dataclass(frozen=True, slots=True)
+class LimitsSettings:
+    """Bounds on one request (geometry_server.budget): how long it may compute, and the largest budgets it may ask for."""
+
+    request_time_s: float = 10.0
+    """Every request's time budget: INT (IK, planning, explanations), coll sampling; waits are bounded by wait_s."""
+    max_samples: int = 5000
+    """The largest `samples` a coll request may ask for."""
+    max_wait_s: float = 600.0
+    """The largest `wait_s` an act request may ask for."""
+
+
+# Upper (and some lower) bounds of the settings, so that no budget in the config can stall the server either.
+_SETTING_BOUNDS: dict[str, tuple[float, float]] = {
+    "planner.max_planning_time_s": (0.0, 60.0),
+    "planner.max_simplify_time_s": (0.0, 10.0),
+    "planner.resolution_rad": (1e-4, 0.5),
+    "reasoning.ik_solutions_per_goal": (1, 64),
+    "reasoning.ik_restarts": (0, 1000),
+    "reasoning.obs_plan_time_s": (0.0, 60.0),
+    "reasoning.coll_samples": (0, 1_000_000),
+    "motion.publish_hz": (20.0, 1000.0),
+    "motion.swept_margin_m": (0.002, 0.5),
+    "limits.request_time_s": (0.1, 3600.0),
+    "limits.max_samples": (1, 1_000_000),
+    "limits.max_wait_s": (0.0, 86400.0),
+}
+
+DEFAULT_WORKSPACE_M = ((-2.0, -2.0, -0.5), (2.0, 2.0, 2.5))
+"""The box every body's position must stay in (cell.workspace_min_m / workspace_max_m), metres."""
+
+
+@dataclass(frozen=True, slots=True)
 class CellConfig:
     """The whole cell: arms, bodies (in file order), catalog, predicates and the settings."""
 
@@ -194,6 +226,13 @@ class CellConfig:
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     reasoning: ReasoningSettings = field(default_factory=ReasoningSettings)
     motion: MotionSettings = field(default_factory=MotionSettings)
+    limits: LimitsSettings = field(default_factory=LimitsSettings)
+    workspace_min_m: tuple[float, float, float] = DEFAULT_WORKSPACE_M[0]
+    workspace_max_m: tuple[float, float, float] = DEFAULT_WORKSPACE_M[1]
+
+    def in_workspace(self, xyz: Sequence[float]) -> bool:
+        """Is a position (m) inside the cell's workspace box?"""
+        return all(lo <= float(v) <= hi for v, lo, hi in zip(xyz, self.workspace_min_m, self.workspace_max_m))
 
     def body(self, name: str) -> BodyConfig:
         for b in self.bodies:
@@ -346,24 +385,38 @@ def parse_cell_config(data: dict[str, Any], path: str, catalog: Catalog, base_di
     """Validate the parsed TOML of a cell config; `base_dir` resolves the URDF paths."""
     r = _Reader(path)
     base_dir = Path(path).parent if base_dir is None else base_dir
-    r.table(data, "", ["schema", "catalog", "cell", "planner", "reasoning", "motion", "arms", "bodies", "predicates"])
+    r.table(data, "", ["schema", "catalog", "cell", "planner", "reasoning", "motion", "limits", "arms", "bodies", "predicates"])
     if "schema" in data and data["schema"] != 1:
         raise r.fail("schema", f"unsupported schema {data['schema']!r} (this version reads 1)")
-    cell = r.table(data.get("cell", {}), "cell", ["id", "near_distance_m", "slot_gap_m"])
+    cell = r.table(data.get("cell", {}), "cell", ["id", "near_distance_m", "slot_gap_m", "workspace_min_m", "workspace_max_m"])
     cell_id = r.string(cell.get("id", "default"), "cell.id")
     near = r.number(cell.get("near_distance_m", 0.2), "cell.near_distance_m", positive=True)
     gap = r.number(cell.get("slot_gap_m", 0.002), "cell.slot_gap_m", minimum=0.0)
+    ws_min = r.numbers(cell.get("workspace_min_m", list(DEFAULT_WORKSPACE_M[0])), "cell.workspace_min_m", 3)
+    ws_max = r.numbers(cell.get("workspace_max_m", list(DEFAULT_WORKSPACE_M[1])), "cell.workspace_max_m", 3)
+    if not all(lo < hi for lo, hi in zip(ws_min, ws_max)):
+        raise r.fail("cell.workspace_max_m", f"must exceed workspace_min_m on every axis, got {list(ws_min)} .. {list(ws_max)}")
 
     planner = _parse_settings(r, data.get("planner", {}), "planner", PlannerSettings)
     reasoning = _parse_settings(r, data.get("reasoning", {}), "reasoning", ReasoningSettings)
     motion = _parse_settings(r, data.get("motion", {}), "motion", MotionSettings)
-    if motion.publish_hz < 20:
-        raise r.fail("motion.publish_hz", f"must be at least 20 (the world stream's rate), got {motion.publish_hz}")
+    limits = _parse_settings(r, data.get("limits", {}), "limits", LimitsSettings)
+    if reasoning.coll_samples > limits.max_samples:
+        raise r.fail("reasoning.coll_samples", f"must be at most limits.max_samples ({limits.max_samples}), got {reasoning.coll_samples}")
 
     arms = _parse_arms(r, data.get("arms"), base_dir)
     bodies = _parse_bodies(r, data.get("bodies", {}), catalog, arms)
     predicates = _parse_predicates(r, data.get("predicates", {}), catalog)
-    return CellConfig(path, cell_id, near, gap, arms, bodies, catalog, predicates, planner, reasoning, motion)
+    config = CellConfig(path, cell_id, near, gap, arms, bodies, catalog, predicates, planner, reasoning, motion,
+                        limits, ws_min, ws_max)
+    for name, a in arms.items():
+        if not config.in_workspace(a.base_pose[:3, 3]):
+            raise r.fail(f"arms.{name}.base", f"outside the workspace {list(ws_min)} .. {list(ws_max)} m (cell.workspace_min_m/max_m)")
+    for b in bodies:
+        if b.parent is None and b.pose is not None and not config.in_workspace(b.pose[:3, 3]):
+            raise r.fail(f"bodies.{_quote(b.name)}.pose",
+                         f"outside the workspace {list(ws_min)} .. {list(ws_max)} m (cell.workspace_min_m/max_m)")
+    return config
 
 
 def _parse_settings(r: _Reader, value: Any, key: str, cls: type) -> Any:
@@ -382,6 +435,11 @@ def _parse_settings(r: _Reader, value: Any, key: str, cls: type) -> Any:
             kwargs[name] = r.number(t[name], f"{key}.{name}", positive=True)
         else:
             kwargs[name] = r.string(t[name], f"{key}.{name}")
+        bounds = _SETTING_BOUNDS.get(f"{key}.{name}")
+        if bounds is not None and kwargs[name] < bounds[0]:
+            raise r.fail(f"{key}.{name}", f"must be at least {bounds[0]:g}, got {kwargs[name]:g}")
+        if bounds is not None and kwargs[name] > bounds[1]:
+            raise r.fail(f"{key}.{name}", f"must be at most {bounds[1]:g}, got {kwargs[name]:g}")
     return cls(**kwargs)
 
 

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import copy
 import logging
-import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from geometry_server.budget import UNLIMITED, Budget, BudgetExceeded
 from geometry_server.config import PlannerSettings
 from geometry_server.facts import literal, split_annotation, substitute
 from geometry_server.motion import DenseSteps, SweptVolume, dense_steps
@@ -30,10 +30,6 @@ MOVING = "moving"
 """obsAll annotation: the obstacle is an arm whose motion in flight is in the way (its reservation): the start
 pose, every goal or every plan found meets it. Transient: act waits for that motion to end and plans again."""
 
-# OMPL takes its seeds from one process-wide generator that plan_motion re-seeds: two plans at once in
-# two threads would interleave seeds. Plans are short (ms); serialising them keeps every answer a
-# function of its request and world only (the world lock is not held meanwhile, see service.py).
-_PLAN_LOCK = threading.Lock()
 _CLEARANCE_SLACK_M = 1e-4  # a reduced clearance sits this far inside the start's (goal's) own distance
 
 
@@ -119,6 +115,7 @@ class Interface:
         self._steps: dict[str, tuple[int, DenseSteps]] = {}
         self._rest: dict[str, tuple[int, SweptVolume]] = {}  # arm -> (world.version, its volume at rest)
         self.clearance: dict[str, float] = {}  # arm at rest -> the (smaller) clearance this task keeps from it
+        self.budget: Budget = UNLIMITED
 
     def bound(
         self,
@@ -127,9 +124,11 @@ class Interface:
         rng: np.random.Generator,
         seed: int,
         reservations: Sequence[SweptVolume],
+        budget: Budget = UNLIMITED,
     ) -> Interface:
         """The same layer (options, IK cache) over another world (a snapshot), with its own random generator
-        and OMPL seed and a fixed list of reservations: one per request, so answers do not depend on history."""
+        and OMPL seed, a fixed list of reservations and the request's time budget: one per request, so answers
+        do not depend on history."""
         other = copy.copy(self)
         other.world = world
         other.rng = rng
@@ -141,6 +140,7 @@ class Interface:
         other._steps = {}
         other._rest = {}
         other.clearance = {}
+        other.budget = budget
         return other
 
     # ---- the reservations of the other arms' motions in flight (geometry_server.motion) --------------
@@ -265,9 +265,8 @@ class Interface:
 
     def _plan(self, task: Task, goals: Sequence[np.ndarray], ignore: frozenset[str], options: PlannerOptions) -> PlanResult:
         arm = self.world.arms[task.arm]
-        with _PLAN_LOCK:
-            return plan_motion(self.validity(task.arm, ignore), self.world.arm_q(task.arm), list(goals), arm.lower, arm.upper,
-                               options, verify=self.path_check(task.arm, ignore))
+        return plan_motion(self.validity(task.arm, ignore), self.world.arm_q(task.arm), list(goals), arm.lower, arm.upper,
+                           options, verify=self.path_check(task.arm, ignore), budget=self.budget)
 
     # ---- INT --------------------------------------------------------------------------------------
     def evaluate(self, task: Task) -> IntResult:
@@ -299,7 +298,7 @@ class Interface:
                 return done(False, [literal("holding", task.arm, task.held, negated=True)], f"{task.arm} does not hold {task.held}")
 
         q0 = w.arm_q(task.arm)
-        smp = smp_goals(w, task, self.rng, self.ik_cache, cache_tag=self.cache_tag)
+        smp = smp_goals(w, task, self.rng, self.ik_cache, cache_tag=self.cache_tag, budget=self.budget)
         details.update(ik_ms=smp.ik_ms, goal_poses=smp.poses, goals=len(smp.goals), unreachable_poses=smp.unreachable)
         if smp.poses == 0:
             # Not a geometric fact: the config gives SMP nothing to aim at (unreachable would be false).
@@ -335,9 +334,14 @@ class Interface:
         on_line = [o for o in self._line_blockers(task, free, cands) if o not in named] if free else []
         others = sorted(a for a in cands if a in w.arms and a not in named and a not in on_line) if free else []
         details["explain_candidates"] = named + on_line + others
+        cut = False
         for o in named + on_line + others:
             goals_o = free + [c.goal.q for c in checks if c.free_without(o)]
-            res = self._plan(task, goals_o, frozenset((o,)), self.obs_options)
+            try:
+                res = self._plan(task, goals_o, frozenset((o,)), self.obs_options)
+            except BudgetExceeded:
+                cut = True  # a false answer with the explanations found so far beats no answer
+                break
             tried.append(o)
             if not res.ok:
                 continue
@@ -351,6 +355,10 @@ class Interface:
             facts.append(literal("obsAll", o, task.pred.name, *task.obs_args, annotation=kind))
         details.update(explain_ms=(time.perf_counter() - t_explain) * 1e3, explained=tried)
         reason = self._reason(task, checks, plan, facts)
+        if cut:
+            untried = [o for o in named + on_line + others if o not in tried]
+            reason += (f"; explanation stopped at the request's time budget of {self.budget.seconds:g} s "
+                       f"({', '.join(untried)} not tried)")
         return done(False, facts, reason)
 
     def _blocked_start(self, task: Task, q0: np.ndarray) -> tuple[list[str], str]:
@@ -402,7 +410,7 @@ class Interface:
     def _path_valid_with_all(self, task: Task, path: Sequence[np.ndarray]) -> bool:
         fine = self.options.resolution_rad / self.options.verify_factor
         check = self.path_check(task.arm)
-        return path_valid(self.validity(task.arm), path, fine) and (check is None or check(path))
+        return path_valid(self.validity(task.arm), path, fine, self.budget) and (check is None or check(path))
 
     def _reason(self, task: Task, checks: Sequence[GoalCheck], plan: PlanResult | None, facts: list[str]) -> str:
         n = len(checks)

@@ -274,6 +274,8 @@ class MotionRecord:
     duration_s: float
     wall_s: float
     ticks: int
+    stopped: bool = False
+    """The motion was cut short (the server is stopping): the arm rests where it was then."""
 
 
 def run_motion(
@@ -286,11 +288,13 @@ def run_motion(
     publish_hz: float,
     on_world: Callable[[dict], None] | None,
     epoch_s: float | None = None,
+    stop: threading.Event | None = None,
 ) -> MotionRecord:
     """Follow the timed trajectory: set the arm's joints at `publish_hz` (clock time) and report the world.
 
     Simulated time runs `speed_factor` times faster than the clock. Carried bodies follow the arm (the
     world moves them with set_arm_q). Takes world.lock only for each update, so other arms keep moving.
+    `stop` set: the motion ends at the next tick, where the arm is (MotionRecord.stopped).
     """
     start = clock.now_s()
     epoch = start if epoch_s is None else epoch_s
@@ -312,6 +316,8 @@ def run_motion(
         ticks += 1
         if t_sim >= duration:
             break
+        if stop is not None and stop.is_set():
+            return MotionRecord(arm, t_sim, clock.now_s() - start, ticks, stopped=True)
         remaining_wall = (duration - t_sim) / speed_factor
         clock.sleep(min(period, remaining_wall))
     return MotionRecord(arm, duration, clock.now_s() - start, ticks)

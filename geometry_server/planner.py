@@ -5,7 +5,8 @@ API (contract: /work/notes/geometry-interface.md):
                    interpolate_max_step_rad, range_rad, try_direct, verify_factor, max_verify_retries)
     PlanStatus: SOLVED, TIMEOUT, INVALID_START, NO_VALID_GOAL, UNVERIFIED
     PlanResult(status, path, planning_ms, reason, checks, goal_index)   .ok
-    plan_motion(is_valid, start, goals, lower, upper, options) -> PlanResult   (never raises for planning failure)
+    plan_motion(is_valid, start, goals, lower, upper, options, verify, budget) -> PlanResult   (raises only when
+                   the budget runs out: budget.BudgetExceeded / Cancelled)
     path_valid(is_valid, path, resolution_rad) -> bool
     Trajectory(waypoints, times_s)   .at(t_s), .duration_s
     time_parameterise(path, vmax_rad_s, speed_factor) -> Trajectory
@@ -24,16 +25,19 @@ Why the pieces are there:
     collision-free at 4x the planning resolution (tests re-check that with python-fcl).
 
 Reproducibility: OMPL's RNGs take their seeds from one process-wide seed generator; plan_motion re-seeds
-it (ompl.util.RNG.setSeed) before building its planner, so a call with the same inputs and seed returns
-the same path. plan_motion may run in several threads at once, each with its own validity function
-over its own CollisionScene (scene.clone()); those calls share that generator and are not reproducible. All OMPL objects live inside plan_motion (none in module globals), which keeps nanobind's
-"leaked instances" warning away at exit.
+it (ompl.util.RNG.setSeed) and creates every object that owns an RNG under one lock (_seeded_setup), so a
+call with the same inputs and seed returns the same path, also while other threads plan (each with its own
+validity function over its own CollisionScene, scene.clone()): solving runs outside the lock. All OMPL
+objects live inside plan_motion (none in module globals), which keeps nanobind's "leaked instances"
+warning away at exit. The OMPL solve runs in slices of budget.SLICE_S, so a request's budget (and the
+server's stop) is looked at while it plans.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -42,6 +46,7 @@ from enum import StrEnum
 import numpy as np
 
 from geobdi.errors import GeobdiError
+from geometry_server.budget import SLICE_S, Budget
 
 __all__ = [
     "PlannerOptions",
@@ -57,6 +62,7 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
+_SEED_LOCK = threading.Lock()  # OMPL's seed generator is process-wide: see _seeded_setup
 _PLANNERS = ("RRTConnect", "RRT", "RRTstar", "PRM", "KPIECE1", "BKPIECE1", "LBKPIECE1", "BITstar", "AORRTC")
 
 
@@ -186,11 +192,15 @@ def interpolate_path(path: Sequence[np.ndarray], max_step_rad: float) -> tuple[n
     return tuple(out)
 
 
-def path_valid(is_valid: Callable[[np.ndarray], bool], path: Sequence[np.ndarray], resolution_rad: float) -> bool:
-    """Every state of every segment, at most resolution_rad apart per joint, is valid (start included)."""
+def path_valid(is_valid: Callable[[np.ndarray], bool], path: Sequence[np.ndarray], resolution_rad: float,
+               budget: Budget | None = None) -> bool:
+    """Every state of every segment, at most resolution_rad apart per joint, is valid (start included).
+    `budget` is checked once per segment (BudgetExceeded / Cancelled)."""
     if not is_valid(np.asarray(path[0], dtype=float)):
         return False
     for q0, q1 in zip(path, path[1:]):
+        if budget is not None:
+            budget.check("checking a path")
         q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
         n = max(1, math.ceil(float(np.max(np.abs(q1 - q0))) / resolution_rad - 1e-12))
         # Midpoints first: a blocked segment is usually blocked in its middle, so failures cost little.
@@ -223,12 +233,14 @@ def plan_motion(
     upper: np.ndarray,
     options: PlannerOptions = PlannerOptions(),
     verify: Callable[[Sequence[np.ndarray]], bool] | None = None,
+    budget: Budget | None = None,
 ) -> PlanResult:
     """Plan from `start` to any of `goals` (joint vectors) in the box [lower, upper].
 
     The path returned is the one verified: every state at resolution_rad / verify_factor per joint is
     valid, and `verify(path)` holds when given (the service: the other arms' volumes, checked at a density
-    bounded in metres, geometry_server.collision.CollisionScene.path_clear)."""
+    bounded in metres, geometry_server.collision.CollisionScene.path_clear). `budget` (the request's) caps the
+    planning time and is checked between OMPL slices: BudgetExceeded / Cancelled when it runs out."""
     t_start = time.perf_counter()
     lower = np.asarray(lower, dtype=float)
     upper = np.asarray(upper, dtype=float)
@@ -282,7 +294,7 @@ def plan_motion(
     if options.try_direct:
         for i, g in sorted(valid_goals, key=lambda ig: float(np.max(np.abs(ig[1] - start)))):
             line = interpolate_path((start, g), options.interpolate_max_step_rad)
-            if path_valid(counted, line, fine) and (verify is None or verify(line)):
+            if path_valid(counted, line, fine, budget) and (verify is None or verify(line)):
                 return result(PlanStatus.SOLVED, "straight line", line, i)
 
     resolution = options.resolution_rad
@@ -291,11 +303,14 @@ def plan_motion(
         remaining_s = options.max_planning_time_s - (time.perf_counter() - t_start)
         if remaining_s <= 0:
             break
-        raw, reason = _solve_ompl(counted, start, [g for _, g in valid_goals], lower, upper, options, resolution, remaining_s, options.seed + attempt)
+        if budget is not None:
+            budget.check("motion planning")
+        raw, reason = _solve_ompl(counted, start, [g for _, g in valid_goals], lower, upper, options, resolution, remaining_s,
+                                  options.seed + attempt, budget)
         if raw is None:
             return result(PlanStatus.TIMEOUT, reason)
         path = interpolate_path(raw, options.interpolate_max_step_rad)
-        if path_valid(counted, path, fine) and (verify is None or verify(path)):
+        if path_valid(counted, path, fine, budget) and (verify is None or verify(path)):
             goal_index = min(valid_goals, key=lambda ig: float(np.max(np.abs(ig[1] - raw[-1]))))[0]
             why = f"{options.planner}, {len(raw)} states after simplification" + (f", re-planned {attempt}x at finer resolution" if attempt else "")
             return result(PlanStatus.SOLVED, why, path, goal_index)
@@ -317,12 +332,47 @@ def _solve_ompl(
     resolution_rad: float,
     budget_s: float,
     seed: int,
+    budget: Budget | None = None,
 ) -> tuple[list[np.ndarray] | None, str]:
-    """One OMPL query; every OMPL object is local, so nothing outlives the call."""
+    """One OMPL query; every OMPL object is local, so nothing outlives the call. Solved in slices of at most
+    SLICE_S so the request's `budget` is looked at while it runs (RRT-family planners grow their trees on)."""
     import ompl.base as ob
     import ompl.geometric as og
     import ompl.util as ou
 
+    dim = lower.shape[0]
+    with _SEED_LOCK:
+        ss, si, ps, space = _seeded_setup(ob, og, ou, is_valid, start, goals, lower, upper, options, resolution_rad, seed)
+    t0 = time.perf_counter()
+    status: object = "no time to solve"
+    while True:
+        left = budget_s - (time.perf_counter() - t0)
+        if budget is not None:
+            left = min(left, budget.remaining_s())
+        if left <= 0 or ss.haveExactSolutionPath():
+            break
+        status = ss.solve(min(left, SLICE_S))
+        time.sleep(0)  # between slices, a waiting request gets the GIL at once
+    if budget is not None and not ss.haveExactSolutionPath():
+        budget.check("motion planning")
+    if not ss.haveExactSolutionPath():
+        ss.clear()
+        return None, f"{options.planner} found no exact path within {budget_s * 1e3:.0f} ms ({status})"
+    solution = ss.getSolutionPath()
+    _simplify(ps, solution, options)
+    path = [np.array(s[0:dim], dtype=float) for s in solution.getStates()]
+    ss.clear()
+    return path, str(status)
+
+
+def _seeded_setup(ob, og, ou, is_valid, start, goals, lower, upper, options: PlannerOptions, resolution_rad: float, seed: int):
+    """Build the OMPL problem with every random generator it will use seeded from `seed` (caller holds _SEED_LOCK).
+
+    OMPL seeds each RNG it creates from one process-wide seed generator, so the objects that own RNGs (the
+    path simplifier, the planner's sampler, allocated at the start of its first solve) are created here,
+    right after re-seeding; a zero-time solve makes the planner allocate its sampler now. Solving itself then
+    runs without the lock, so two arms plan at the same time and each answer still depends on its seed only.
+    """
     dim = lower.shape[0]
     # RNG.setSeed logs an error once random numbers have been drawn, yet still re-seeds the generator that
     # seeds every RNG created afterwards — which is what makes each call reproducible. Hush that one line.
@@ -355,15 +405,10 @@ def _solve_ompl(
     if options.range_rad > 0 and hasattr(planner, "setRange"):
         planner.setRange(options.range_rad)
     ss.setPlanner(planner)
-    status = ss.solve(budget_s)
-    if not ss.haveExactSolutionPath():
-        ss.clear()
-        return None, f"{options.planner} found no exact path within {budget_s * 1e3:.0f} ms ({status})"
-    solution = ss.getSolutionPath()
-    _simplify(og.PathSimplifier(si), solution, options)
-    path = [np.array(s[0:dim], dtype=float) for s in solution.getStates()]
-    ss.clear()
-    return path, str(status)
+    ps = og.PathSimplifier(si)
+    ss.setup()
+    ss.solve(0.0)
+    return ss, si, ps, space
 
 
 def _simplify(ps, path, options: PlannerOptions) -> None:

@@ -12,23 +12,28 @@ IDENT_RE = re.compile(r"[a-z][A-Za-z0-9_]*")
 NAME_RE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_./-]*")
 
 
-def number(req: dict, field: str, default: float, *, minimum: float | None = None) -> float:
-    """A finite number (at least `minimum`), or `default` when absent."""
+def number(req: dict, field: str, default: float, *, minimum: float | None = None, maximum: float | None = None,
+           bound: str = "") -> float:
+    """A finite number (at least `minimum`, at most `maximum`: the config key `bound`), or `default` when absent."""
     v = req.get(field, default)
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise QueryError(f"{field!r} must be a finite number, got {v!r}")
     if minimum is not None and v < minimum:
         raise QueryError(f"{field!r} must be at least {minimum:g}, got {v!r}")
+    if maximum is not None and v > maximum:
+        raise QueryError(f"{field!r} must be at most {maximum:g}{f' ({bound})' if bound else ''}, got {v!r}")
     return float(v)
 
 
-def count(req: dict, field: str, default: int | None) -> int | None:
-    """A whole number >= 0, or `default` when absent."""
+def count(req: dict, field: str, default: int | None, *, maximum: int | None = None, bound: str = "") -> int | None:
+    """A whole number >= 0 (at most `maximum`: the config key `bound`), or `default` when absent."""
     v = req.get(field, default)
     if v is None:
         return None
     if isinstance(v, bool) or not isinstance(v, int) or v < 0:
         raise QueryError(f"{field!r} must be a whole number >= 0, got {v!r}")
+    if maximum is not None and v > maximum:
+        raise QueryError(f"{field!r} must be at most {maximum}{f' ({bound})' if bound else ''}, got {v}")
     return v
 
 

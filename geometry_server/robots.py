@@ -18,6 +18,7 @@ threads at once; `copy()` is cheap (the Model is shared read-only, only Data is 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,6 +27,7 @@ import numpy as np
 import pinocchio as pin
 
 from geobdi.errors import GeobdiError
+from geometry_server.budget import Budget
 from geometry_server.shapes import Shape
 
 __all__ = [
@@ -142,6 +144,11 @@ class Arm:
         self._flange_id = self.model.getFrameId(FLANGE_FRAME)
         # The flange->tool0 offset, so attached bodies can be given relative to tool0 but hang on joint 6.
         self.tool_in_joint6 = np.array(self.model.frames[self._tool_id].placement.homogeneous)
+        # Joint 1's origin (a1 does not move it) and a bound on how far tool0 can get from it: IK rejects
+        # targets beyond it at once.
+        self._shoulder = np.array(self.model.jointPlacements[1].translation)
+        self._reach_m = sum(float(np.linalg.norm(self.model.jointPlacements[j].translation)) for j in range(2, self.model.njoints)) \
+            + float(np.linalg.norm(self.tool_in_joint6[:3, 3])) + 1e-6
         self.joint_of_link = {f"{name}/{link}": int(self.model.frames[fid].parentJoint) for link, fid in zip(LINKS, self._link_frame_ids)}
         self.link_shapes: dict[str, tuple[Shape, np.ndarray]] = {}
         for obj in geom.geometryObjects:
@@ -212,6 +219,10 @@ class Arm:
     # ---- inverse kinematics -------------------------------------------------------------------
     def ik(self, target: np.ndarray, seed: np.ndarray, rng: np.random.Generator, options: IkOptions = IkOptions()) -> IkResult:
         """tool0 to `target` (world 4x4): first from `seed` (the current pose), then restarts from rng."""
+        beyond = self._out_of_reach(target)
+        if beyond is not None:
+            gap_m, why = beyond
+            return IkResult(False, self.clip(seed), 0, gap_m, gap_m, float("inf"), 0, f"no solution: {why}")
         goal = pin.SE3(np.asarray(target, dtype=float))
         seed = self.clip(seed)
         best: tuple[float, np.ndarray, float, float] | None = None
@@ -237,15 +248,21 @@ class Arm:
         options: IkOptions = IkOptions(),
         accept: Callable[[np.ndarray], bool] | None = None,
         min_separation_rad: float = 0.1,
+        budget: Budget | None = None,
     ) -> list[np.ndarray]:
         """Up to `max_solutions` distinct IK solutions (goal states for GoalStates), nearest the seed first.
 
-        Runs 1 + options.max_restarts attempts in total; `accept` (e.g. a collision check) filters them.
+        Runs 1 + options.max_restarts attempts in total; `accept` (e.g. a collision check) filters them;
+        `budget` is checked before each attempt (geometry_server.budget raises when it is spent).
         """
+        if self._out_of_reach(target) is not None:
+            return []  # an absurd or far target has no solution (and would only make the iteration overflow)
         goal = pin.SE3(np.asarray(target, dtype=float))
         seed = self.clip(seed)
         found: list[np.ndarray] = []
         for attempt in range(options.max_restarts + 1):
+            if budget is not None:
+                budget.check("inverse kinematics")
             q0 = seed if attempt == 0 else self._restart_seed(seed, attempt, rng, options)
             q, _, em, er = self._dls(goal, q0, options)
             if em > options.tolerance_m or er > options.tolerance_rad:
@@ -267,7 +284,21 @@ class Arm:
             return self.clip(seed + rng.normal(0.0, options.near_seed_sigma_rad, size=6))
         return self.random_q(rng)
 
+    def _out_of_reach(self, target: np.ndarray) -> tuple[float, str] | None:
+        """None for a finite pose within the sum of the link lengths from joint 1; else (a lower bound of the
+        position error, why): such a target has no solution."""
+        if not _finite_pose(target):
+            return float("inf"), "the target is not a finite pose"
+        d = float(np.linalg.norm(np.asarray(target, dtype=float)[:3, 3] - self._shoulder))
+        if d > self._reach_m:
+            return d - self._reach_m, f"the target is {d:.3f} m from joint a1, beyond the arm's reach of {self._reach_m:.3f} m"
+        return None
+
     def _dls(self, goal: pin.SE3, q0: np.ndarray, options: IkOptions) -> tuple[np.ndarray, int, float, float]:
+        with np.errstate(over="ignore", invalid="ignore"):  # non-finite values are caught below, not printed
+            return self._dls_steps(goal, q0, options)
+
+    def _dls_steps(self, goal: pin.SE3, q0: np.ndarray, options: IkOptions) -> tuple[np.ndarray, int, float, float]:
         model, data, fid = self.model, self.data, self._tool_id
         q = q0.copy()
         eye6 = np.eye(6)
@@ -277,6 +308,8 @@ class Arm:
             current = data.oMf[fid]
             em = float(np.linalg.norm(current.translation - goal.translation))
             er = float(np.linalg.norm(pin.log3(current.rotation.T @ goal.rotation)))
+            if not (math.isfinite(em) and math.isfinite(er)):
+                return q, it, float("inf"), float("inf")  # a non-finite value is no solution, whatever caused it
             if em <= options.tolerance_m and er <= options.tolerance_rad:
                 return q, it, em, er
             if it == options.max_iterations:
@@ -286,10 +319,21 @@ class Arm:
             jac = pin.Jlog6(i_m_d.inverse()) @ pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL)
             dq = jac.T @ np.linalg.solve(jac @ jac.T + options.damping * eye6, err)
             norm = float(np.max(np.abs(dq)))
+            if not math.isfinite(norm):
+                return q, it, float("inf"), float("inf")
             if norm > options.max_step_rad:
                 dq *= options.max_step_rad / norm
             q = np.clip(pin.integrate(model, q, dq), self.lower, self.upper)
         return q, options.max_iterations, em, er
+
+
+def _finite_pose(pose: np.ndarray) -> bool:
+    """A 4x4 pose with finite entries and a rotation part that is one (IK on anything else is meaningless)."""
+    p = np.asarray(pose, dtype=float)
+    if p.shape != (4, 4) or not np.all(np.isfinite(p)):
+        return False
+    r = p[:3, :3]
+    return bool(np.allclose(r.T @ r, np.eye(3), atol=1e-6))
 
 
 def _with_base(model: pin.Model, base_pose: np.ndarray) -> pin.Model:

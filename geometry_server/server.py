@@ -3,6 +3,11 @@
 Every query and its reply also go out on `cell/<c>/geometry/audit`, and arm joint states during
 motions on `cell/<c>/geometry/world`, so recordings hold the whole exchange. A request that does
 not decode gets an error reply that says why; the server keeps serving.
+
+Dispatch: zenoh's callback thread only decodes a query and hands it to the queue (lane) the service
+names for it (GeometryService.lane): "quick" requests (describe, world, att, vol, near) have threads of
+their own, each arm's INT/act one thread, coll `workers` threads and world changes two. So no request
+computes on the callback thread, and a long coll or INT delays only requests of its own lane.
 """
 
 from __future__ import annotations
@@ -12,7 +17,8 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import wait as futures_wait
 from typing import Any, Protocol
 
 import zenoh
@@ -33,13 +39,21 @@ class Service(Protocol):
 
     def handle(self, request: dict[str, Any]) -> dict[str, Any]: ...
 
-    def may_wait(self, request: dict[str, Any]) -> bool: ...
+    def lane(self, request: dict[str, Any]) -> str: ...
+
+    def shutdown(self) -> None: ...
+
+
+LANE_THREADS = {"quick": 2, "change": 2}
+"""Threads per lane; each arm's lane has one (its requests take the arm's lock in turn), coll has `workers`."""
+SHUTDOWN_DRAIN_S = 1.0
+"""At shutdown, how long queued requests may still be answered (with an error, the service is stopping)."""
 
 
 class GeometryServer:
     """Serves one cell's geometry queries; `setup()` declares, `shutdown()` undeclares."""
 
-    def __init__(self, bus: Bus, service: Service, *, workers: int = 4, name: str = "server",
+    def __init__(self, bus: Bus, service: Service, *, workers: int = 2, name: str = "server",
                  clock_ns: Callable[[], int] = time.time_ns) -> None:
         self._bus = bus
         self._service = service
@@ -50,7 +64,9 @@ class GeometryServer:
         self._reply_key = zenoh.KeyExpr(self._key)  # parsed and checked once, not on every reply
         self._audit_key = keys.geometry_audit(bus.cell)
         self._world_key = keys.geometry_world(bus.cell)
-        self._pool: ThreadPoolExecutor | None = None
+        self._lanes: dict[str, ThreadPoolExecutor] = {}
+        self._pending: set[Future] = set()
+        self._closed = False
         self._queryable: zenoh.Queryable | None = None
         self._token: zenoh.LivelinessToken | None = None
         self._lock = threading.Lock()
@@ -59,9 +75,8 @@ class GeometryServer:
 
     def setup(self) -> GeometryServer:
         """Declare the queryable, then presence (the readiness signal)."""
-        self._pool = ThreadPoolExecutor(self._workers, thread_name_prefix="geometry")
-        # indirect (zenoh's default): queries reach _on_query on a helper thread, not on the network
-        # thread, because short requests are served right there (planning for milliseconds).
+        # indirect (zenoh's default): _on_query runs on a helper thread, so even decoding a large payload
+        # keeps off the network thread.
         self._queryable = self._bus.session.declare_queryable(
             self._key, zenoh.handlers.Callback(self._on_query, indirect=True), complete=True)
         self._token = declare_presence(self._bus.session, self._bus.cell, "geometry", self._name)
@@ -83,13 +98,27 @@ class GeometryServer:
             log.warning("%s", exc)
             self._reply(query, {"ok": False, "error": str(exc)}, {"undecodable": True}, received_ns)
             return
-        if not self._service.may_wait(request):
-            # Short requests while no arm is busy: served right here on zenoh's callback thread, since a
-            # hand-off to the pool costs a thread switch (~0.1 ms) and Python planning holds the GIL anyway.
-            self._serve(query, request, received_ns)
-            return
-        assert self._pool is not None
-        self._pool.submit(self._serve, query, request, received_ns)
+        pool = self._lane(self._service.lane(request))
+        if pool is None:
+            return  # shutting down: the query is dropped, its client hears no server
+        fut = pool.submit(self._serve, query, request, received_ns)
+        with self._lock:
+            self._pending.add(fut)
+        fut.add_done_callback(self._done)
+
+    def _lane(self, name: str) -> ThreadPoolExecutor | None:
+        with self._lock:
+            if self._closed:
+                return None
+            pool = self._lanes.get(name)
+            if pool is None:
+                threads = 1 if name.startswith("arm:") else self._workers if name == "coll" else LANE_THREADS.get(name, 1)
+                pool = self._lanes[name] = ThreadPoolExecutor(threads, thread_name_prefix=f"geometry-{name}")
+            return pool
+
+    def _done(self, fut: Future) -> None:
+        with self._lock:
+            self._pending.discard(fut)
 
     def _decode(self, query: zenoh.Query) -> dict[str, Any]:
         payload = query.payload  # each access builds a new ZBytes object: read it once
@@ -130,16 +159,22 @@ class GeometryServer:
         self._bus.put(self._audit_key, audit)
 
     def shutdown(self) -> None:
-        """Stop serving and wait for the requests in progress."""
+        """Stop serving: the service gives up what is in progress (its computations and waits end within
+        ~50 ms), queued requests get SHUTDOWN_DRAIN_S to be answered (with an error), the rest are dropped."""
         if self._token is not None:
             self._token.undeclare()
             self._token = None
+        self._service.shutdown()
         if self._queryable is not None:
             self._queryable.undeclare()
             self._queryable = None
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=False)
-            self._pool = None
+        with self._lock:
+            self._closed = True
+            pending, lanes = list(self._pending), list(self._lanes.values())
+            self._lanes = {}
+        futures_wait(pending, timeout=SHUTDOWN_DRAIN_S)
+        for pool in lanes:
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 def codec_data(message: Any) -> dict[str, Any]:

@@ -20,7 +20,8 @@ import hashlib
 import logging
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ import numpy as np
 from geobdi.errors import GeobdiError
 from geobdi.paths import DEFAULT_CELL_CONFIG
 from geometry_server import abstractions as ab
+from geometry_server.budget import Budget, Cancelled
 from geometry_server.changes import WAIT_TIMEOUT_S, WorldChanges
 from geometry_server.config import CellConfig, load_cell_config
 from geometry_server.facts import literal, split_annotation
@@ -73,6 +75,7 @@ class GeometryService(WorldChanges):
         # its lock, so an arm's last snapshot serves its next INT as long as the world has not changed.
         self._snapshots: dict[str, tuple[int, World]] = {}
         self._changed = threading.Condition(world.lock)  # a reservation ended / the world changed
+        self._stop = threading.Event()  # shutdown(): every request in progress gives up
         self._arm_locks = {a: threading.Lock() for a in world.arms}
         self.interface = Interface(world, self.config.planner, np.random.default_rng(seed),
                                    reservations=lambda: list(self._reservations.values()))
@@ -130,12 +133,29 @@ class GeometryService(WorldChanges):
         return int.from_bytes(hashlib.blake2b(text.encode(), digest_size=8).digest(), "little") % 2_147_483_000
 
     # ---- INT and act ------------------------------------------------------------------------------
-    def may_wait(self, request: dict[str, Any]) -> bool:
-        """Whether serving `request` now could wait for a motion or a world change (the Zenoh server
-        serves the others on its receiving thread, which saves a thread hand-off per query)."""
-        if request.get("kind") not in ("int", "facts", "world", "describe"):
-            return True
-        return any(lock.locked() for lock in self._arm_locks.values())
+    def lane(self, request: Any) -> str:
+        """Which queue a request waits in at the Zenoh server, so that no request stalls unrelated ones:
+        "quick" (describe, world, att/vol/near, and anything malformed: answered at once), "arm:<R>" (INT
+        and act of arm R, which take R's lock in turn anyway), "coll" (sampling, up to its time budget) and
+        "change" (world changes, which may wait for an arm to stop moving). Never raises."""
+        try:
+            req = fields.normalise(request)
+            kind = req.get("kind")
+            if kind in ("int", "act"):
+                pred = self.config.predicates.get(req.get("pred"))
+                args = req.get("args")
+                if pred is not None and isinstance(args, (list, tuple)) and pred.arm_index < len(args):
+                    arm = args[pred.arm_index]
+                    if isinstance(arm, str) and arm in self.world.arms:
+                        return f"arm:{arm}"
+                return "quick"  # it names no arm: an error reply, at once
+            if kind == "facts":
+                return "coll" if req.get("pred") == "coll" else "quick"
+            if kind in ("attach", "detach", "add_body", "move_body", "set_q"):
+                return "change"
+        except Exception:  # a malformed request is the service's to answer, quickly
+            pass
+        return "quick"
 
     def _task(self, req: dict, world: World | None = None):
         pred = req.get("pred")
@@ -157,15 +177,43 @@ class GeometryService(WorldChanges):
             reservations = list(self._reservations.values())
         task = self._task(req, snap)
         seed = self.request_seed("int", task.pred.name, task.args)
-        iface = self.interface.bound(snap, rng=np.random.default_rng(seed), seed=seed, reservations=reservations)
+        iface = self.interface.bound(snap, rng=np.random.default_rng(seed), seed=seed, reservations=reservations,
+                                     budget=self.budget())
         return iface.evaluate(task), snap, reservations
 
     def _do_int(self, req: dict) -> dict:
         with self.world.lock:
             task = self._task(req)  # validate before waiting on the arm
-        with self._arm_locks[task.arm]:
+        with self._holding(self._arm_locks[task.arm], f"waiting for {task.arm}"):
             result, _, _ = self._evaluate(req)
         return _int_reply(result)
+
+    # ---- budgets and shutdown (geometry_server.budget) ------------------------------------------------
+    def budget(self) -> Budget:
+        """A fresh time budget for one computation (limits.request_time_s), ended early by shutdown()."""
+        return Budget(self.config.limits.request_time_s, self._stop)
+
+    @contextmanager
+    def _holding(self, lock: threading.Lock, what: str) -> Iterator[None]:
+        """Hold `lock`; waiting for it ends with Cancelled when the service shuts down."""
+        while not lock.acquire(timeout=0.1):
+            if self._stop.is_set():
+                raise Cancelled(what)
+        try:
+            yield
+        finally:
+            lock.release()
+
+    def shutdown(self) -> None:
+        """Give up every request in progress: computations end at their next budget check (within ~50 ms),
+        waits at once, motions at their next tick (the arm stays where it is)."""
+        self._stop.set()
+        with self.world.lock:
+            self._changed.notify_all()
+
+    @property
+    def stopping(self) -> bool:
+        return self._stop.is_set()
 
     def _fine_rad(self) -> float:
         """The resolution plans are verified at (and their reservations sampled at, with motion.dense_steps)."""
@@ -212,11 +260,12 @@ class GeometryService(WorldChanges):
         """INT, then exec SOL and post(): one atomic step for the arm (paper §4). Replies after the motion."""
         with self.world.lock:
             task = self._task(req)
-        wait_s = fields.number(req, "wait_s", WAIT_TIMEOUT_S, minimum=0.0)
+        wait_s = fields.number(req, "wait_s", WAIT_TIMEOUT_S, minimum=0.0, maximum=self.config.limits.max_wait_s,
+                               bound="limits.max_wait_s")
         wait = fields.flag(req, "wait", True)
         arm = task.arm
         waited = 0.0
-        with self._arm_locks[arm]:
+        with self._holding(self._arm_locks[arm], f"waiting for {arm}"):
             with self.world.lock:
                 # From here on, world changes to the target wait for this act (see _change).
                 self._targets[arm] = self._target_bodies(task)
@@ -246,17 +295,25 @@ class GeometryService(WorldChanges):
                     t_wait = time.monotonic()
                     with self.world.lock:
                         while any(o in self._reservations for o in moving) and time.monotonic() < deadline:
+                            if self._stop.is_set():
+                                raise Cancelled(f"waiting for {', '.join(moving)} to stop moving")
                             self._changed.wait(timeout=0.5)
                     waited += time.monotonic() - t_wait
+                record = None
                 try:
                     record = run_motion(self.world, arm, result.trajectory, clock=self.clock,
                                         speed_factor=self.speed_factor, publish_hz=self.config.motion.publish_hz,
-                                        on_world=self.on_world, epoch_s=self._epoch_s)
+                                        on_world=self.on_world, epoch_s=self._epoch_s, stop=self._stop)
                 finally:
                     with self.world.lock:
-                        self.world.set_arm_q(arm, result.trajectory.waypoints[-1], in_reservation=True)
+                        if record is not None and not record.stopped:
+                            self.world.set_arm_q(arm, result.trajectory.waypoints[-1], in_reservation=True)
+                        else:  # cut short: the arm rests where the motion left it, inside the reservation
+                            self._at[arm] = None
                         del self._reservations[arm]
                         self._changed.notify_all()
+                if record.stopped:
+                    raise Cancelled(f"{arm}'s motion, stopped {record.duration_s:.2f} s into it")
                 with self.world.lock:
                     post, note = self._post(task, target_pose)
                     self.motions += 1
@@ -329,7 +386,7 @@ class GeometryService(WorldChanges):
                 return {"ok": True, "facts": [literal("near", a, b) for a, b in pairs]}
             if len(args) != 2 or args[0] == args[1]:
                 raise QueryError(f"coll takes 2 different objects, got {args}")
-            samples = fields.count(req, "samples", None)
+            samples = fields.count(req, "samples", None, maximum=self.config.limits.max_samples, bound="limits.max_samples")
             rng = np.random.default_rng(self.request_seed("facts", "coll", args))
             ans = ab.coll(w, args[0], args[1], rng, samples=0)  # the proofs are cheap: no snapshot needed
             if ans.status is ab.CollStatus.UNKNOWN and samples != 0:
@@ -337,7 +394,8 @@ class GeometryService(WorldChanges):
             else:
                 snap = None
         if snap is not None:
-            ans = ab.coll(snap, args[0], args[1], np.random.default_rng(self.request_seed("facts", "coll", args)), samples=samples)
+            ans = ab.coll(snap, args[0], args[1], np.random.default_rng(self.request_seed("facts", "coll", args)),
+                          samples=samples, budget=self.budget())
         return {"ok": ans.status is ab.CollStatus.TRUE, "facts": ans.facts(), "status": str(ans.status),
                 "witness": ans.witness, "touching": list(ans.touching) if ans.touching else None,
                 "proof": ans.proof, "samples": ans.samples,

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from geobdi.errors import GeobdiError
+from geometry_server.budget import Budget
 from geometry_server.config import GoalSpec, PredicateConfig
 from geometry_server.facts import strip_reserved
 from geometry_server.robots import IkOptions
@@ -208,8 +209,10 @@ class IkCache:
             self._d.clear()
 
 
-def smp_goals(world: World, task: Task, rng: np.random.Generator, cache: IkCache | None = None, cache_tag: object = None) -> SmpResult:
-    """SMP(c_I, p, o..): joint goals (IK from the current pose, with restarts), nearest the current pose first."""
+def smp_goals(world: World, task: Task, rng: np.random.Generator, cache: IkCache | None = None, cache_tag: object = None,
+              budget: Budget | None = None) -> SmpResult:
+    """SMP(c_I, p, o..): joint goals (IK from the current pose, with restarts), nearest the current pose first.
+    `budget` is checked between IK attempts (BudgetExceeded / Cancelled)."""
     import time
 
     t0 = time.perf_counter()
@@ -226,7 +229,7 @@ def smp_goals(world: World, task: Task, rng: np.random.Generator, cache: IkCache
     for pose, label in poses:
         sols = cache.get(task.arm, pose, q0, cache_tag) if cache is not None else None
         if sols is None:
-            sols = arm.ik_solutions(pose, q0, rng, max_solutions=r.ik_solutions_per_goal, options=options)
+            sols = arm.ik_solutions(pose, q0, rng, max_solutions=r.ik_solutions_per_goal, options=options, budget=budget)
             if cache is not None:
                 cache.put(task.arm, pose, sols, q0, cache_tag)
         if not sols:

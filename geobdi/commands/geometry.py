@@ -19,7 +19,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="planner and IK seed (same seed, same plans)")
     parser.add_argument("--speed-factor", type=float, default=1.0,
                         help="simulated motions run this many times faster than real time")
-    parser.add_argument("--workers", type=int, default=4, help="requests served at once")
+    parser.add_argument("--workers", type=int, default=2,
+                        help="coll requests served at once (INT/act run one per arm, world changes two at once, "
+                             "describe/world/att/vol/near on threads of their own)")
     parser.epilog = "example: geobdi geometry --config configs/cell.toml  (then: geobdi query canMov k1 curr gr1)"
 
 
@@ -29,6 +31,12 @@ def run(args: argparse.Namespace) -> int:
     from geometry_server.server import GeometryServer
     from geometry_server.service import GeometryService
 
+    if args.workers < 1:
+        print(f"geobdi geometry: --workers must be at least 1, got {args.workers}", file=sys.stderr)
+        return 2
+    # A long computation (a coll, a plan) holds the GIL between its C++ calls; the default 5 ms switch
+    # interval is what a describe or an INT waits for it each time it needs the GIL back: make it 1 ms.
+    sys.setswitchinterval(0.001)
     options = options_from_args(args)
     server_box: list[GeometryServer] = []
 

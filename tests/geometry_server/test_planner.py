@@ -202,11 +202,12 @@ def _thin_wall(q: np.ndarray) -> bool:
 def test_dense_recheck_replans_paths_that_jump_a_thin_wall():
     lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
     start, goal = np.array([-0.5, -0.5]), np.array([0.5, -0.5])
-    coarse = PlannerOptions(resolution_rad=0.1, verify_factor=4, try_direct=False, seed=2)
+    # seed 1: the first path found steps over the wall (the seeds that do so change with the OMPL set-up)
+    coarse = PlannerOptions(resolution_rad=0.1, verify_factor=4, try_direct=False, seed=1)
     r = plan_motion(_thin_wall, start, [goal], lo, hi, coarse)
     assert r.ok and "re-planned" in r.reason, r.reason
     assert all(_thin_wall(q) for q in interpolate_path(r.path, coarse.resolution_rad / 4))
-    no_retry = PlannerOptions(resolution_rad=0.1, verify_factor=4, try_direct=False, seed=2, max_verify_retries=0)
+    no_retry = PlannerOptions(resolution_rad=0.1, verify_factor=4, try_direct=False, seed=1, max_verify_retries=0)
     r0 = plan_motion(_thin_wall, start, [goal], lo, hi, no_retry)
     assert r0.status is PlanStatus.UNVERIFIED and r0.path == () and "re-check" in r0.reason
 
