@@ -180,7 +180,7 @@ class WorldChanges:
             kind = req["shape"]
             if kind not in ("box", "cylinder", "sphere"):
                 raise QueryError(f"'shape' must be box, cylinder or sphere, got {kind!r}")
-            size = fields.numbers(req, "size", None, positive=True)
+            size = fields.size(req, "size", self.config)
             shape = Shape(kind, tuple(size))
         elif spec is not None:
             shape = spec.shape
@@ -191,8 +191,8 @@ class WorldChanges:
         name_req = fields.name(req, "name")
         movable = fields.flag(req, "movable", True)
         pose = None
-        if "pose" in req:
-            pose = pose_from_list(fields.numbers(req, "pose", 6, what="x, y, z (m), roll, pitch, yaw (deg)"))
+        if "pose" in req:  # relative to the parent when there is one (checked again once placed)
+            pose = pose_from_list(fields.pose(req, "pose", self.config, relative="parent" in req or "slot" in req))
         with self.world.lock:
             parent = None
             if "slot" in req:
@@ -219,6 +219,11 @@ class WorldChanges:
             def apply() -> None:  # World.add_body checks everything before it changes anything
                 w.add_body(name, shape, cls=cls, symbol=symbol, parent=parent, pose=pose, type_name=type_name,
                            epc=epc, movable=movable)
+                xyz = w.pose_of(name)[:3, 3]
+                if not self.config.in_workspace(xyz):
+                    w.remove_body(name)
+                    raise QueryError(f"{name} would be at {[round(float(x), 3) for x in xyz]} m, outside the cell's "
+                                     f"workspace {list(self.config.workspace_min_m)} .. {list(self.config.workspace_max_m)} m")
 
             self._apply_clear(apply, lambda: w.remove_body(name), lambda: [name])
             facts = [literal(cls, symbol)] if symbol else []
@@ -238,7 +243,7 @@ class WorldChanges:
     def _do_move_body(self, req: dict) -> dict:
         """Put a free body elsewhere (the transfer system moving pc). A body that still touches its parent
         there (within attach_distance_m) stays attached; otherwise it is released (~att, ~inToolRack)."""
-        target = pose_from_list(fields.numbers(req, "pose", 6, what="x, y, z (m), roll, pitch, yaw (deg)"))
+        target = pose_from_list(fields.pose(req, "pose", self.config))
         with self.world.lock:
             body = self._body_name(req.get("body"), "body")
 

@@ -6,6 +6,7 @@ import math
 import re
 from typing import Any
 
+from geometry_server.config import CellConfig
 from geometry_server.smp import QueryError
 
 IDENT_RE = re.compile(r"[a-z][A-Za-z0-9_]*")
@@ -58,6 +59,39 @@ def numbers(req: dict, field: str, n: int | None, *, positive: bool = False, wha
         if positive and not x > 0:
             raise QueryError(f"{field!r}[{i}] must be > 0, got {x!r}")
     return [float(x) for x in v]
+
+
+MAX_ANGLE_DEG = 360.0
+
+
+def pose(req: dict, field: str, config: CellConfig, *, relative: bool = False) -> list[float]:
+    """x, y, z (m), roll, pitch, yaw (deg): 6 finite numbers, the position inside the cell's workspace (a pose
+    relative to a parent: no farther than the workspace is wide), the angles within +-360 degrees."""
+    v = numbers(req, field, 6, what="x, y, z (m), roll, pitch, yaw (deg)")
+    lo, hi = config.workspace_min_m, config.workspace_max_m
+    for i, axis in enumerate("xyz"):
+        if relative:
+            span = hi[i] - lo[i]
+            if abs(v[i]) > span:
+                raise QueryError(f"{field!r}[{i}] = {v[i]:g} m puts the body farther from its parent than the cell's "
+                                 f"workspace is wide ({span:g} m along {axis})")
+        elif not lo[i] <= v[i] <= hi[i]:
+            raise QueryError(f"{field!r}[{i}] = {v[i]:g} m is outside the cell's workspace ({axis} from {lo[i]:g} to "
+                             f"{hi[i]:g} m: cell.workspace_min_m, workspace_max_m)")
+    for i in range(3, 6):
+        if abs(v[i]) > MAX_ANGLE_DEG:
+            raise QueryError(f"{field!r}[{i}] = {v[i]:g} degrees: an angle must be within +-{MAX_ANGLE_DEG:g}")
+    return v
+
+
+def size(req: dict, field: str, config: CellConfig) -> list[float]:
+    """The dimensions of a shape (m): positive, none larger than the cell's workspace."""
+    v = numbers(req, field, None, positive=True)
+    largest = max(h - l for l, h in zip(config.workspace_min_m, config.workspace_max_m))
+    for i, x in enumerate(v):
+        if x > largest:
+            raise QueryError(f"{field!r}[{i}] = {x:g} m is larger than the cell's workspace ({largest:g} m)")
+    return v
 
 
 def identifier(req: dict, field: str, default: str | None) -> str | None:

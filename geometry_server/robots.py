@@ -289,9 +289,13 @@ class Arm:
         position error, why): such a target has no solution."""
         if not _finite_pose(target):
             return float("inf"), "the target is not a finite pose"
-        d = float(np.linalg.norm(np.asarray(target, dtype=float)[:3, 3] - self._shoulder))
+        offset = np.asarray(target, dtype=float)[:3, 3] - self._shoulder
+        # the largest component first: squaring 1e300 (as the norm does) would overflow
+        d = float(np.max(np.abs(offset)))
+        if d <= self._reach_m:
+            d = float(np.linalg.norm(offset))
         if d > self._reach_m:
-            return d - self._reach_m, f"the target is {d:.3f} m from joint a1, beyond the arm's reach of {self._reach_m:.3f} m"
+            return d - self._reach_m, f"the target is {d:.4g} m from joint a1, beyond the arm's reach of {self._reach_m:.3f} m"
         return None
 
     def _dls(self, goal: pin.SE3, q0: np.ndarray, options: IkOptions) -> tuple[np.ndarray, int, float, float]:
