@@ -17,9 +17,10 @@ from typing import Any
 import numpy as np
 
 from geometry_server import abstractions as ab
-from geometry_server.budget import Cancelled
 from geometry_server import requests as fields
+from geometry_server.budget import Cancelled
 from geometry_server.config import pose_from_list
+from geometry_server.excerpt import excerpt, listing
 from geometry_server.facts import literal
 from geometry_server.motion import arm_geometry
 from geometry_server.shapes import Shape
@@ -36,19 +37,19 @@ class WorldChanges:
         """The body a request field names (a symbol or a body name); an arm only where `arm_ok`. Caller holds world.lock."""
         w = self.world
         if not isinstance(ref, str) or not ref:
-            raise QueryError(f"{field!r} must name an object (a symbol or a body name), got {ref!r}")
+            raise QueryError(f"{field!r} must name an object (a symbol or a body name), got {excerpt(ref)}")
         if ref in w.arms:
             if arm_ok:
                 return ref
-            raise QueryError(f"{field!r} must name a movable body; {ref!r} is an arm")
+            raise QueryError(f"{field!r} must name a movable body; {excerpt(ref)} is an arm")
         arm = ref.split("/", 1)[0]
         if arm in w.arms and ref not in w.bodies:
-            raise QueryError(f"{field!r} must name a movable body; {ref!r} is a link of {arm}")
+            raise QueryError(f"{field!r} must name a movable body; {excerpt(ref)} is a link of {arm}")
         if ref in w.bodies:
             return ref
         bodies = w.bodies_of(ref)
         if not bodies:
-            raise QueryError(f"unknown object {ref!r} in {field!r} (known: {', '.join(w.symbols())})")
+            raise QueryError(f"unknown object {excerpt(ref)} in {field!r} (known: {listing(w.symbols())})")
         return bodies[0]
 
     def _sym(self, body: str) -> str:
@@ -165,21 +166,21 @@ class WorldChanges:
         type_name = req.get("type")
         epc = req.get("epc")
         if type_name is not None and not isinstance(type_name, str):
-            raise QueryError(f"'type' must be a catalog type name, got {type_name!r}")
+            raise QueryError(f"'type' must be a catalog type name, got {excerpt(type_name)}")
         if epc is not None and not isinstance(epc, str):
-            raise QueryError(f"'epc' must be an EPC string, got {epc!r}")
+            raise QueryError(f"'epc' must be an EPC string, got {excerpt(epc)}")
         if type_name is None and epc is not None:
             spec = cat.type_of_epc(epc)
             if spec is None:
-                raise QueryError(f"EPC {epc!r} is not in the catalog {cat.path}")
+                raise QueryError(f"EPC {excerpt(epc)} is not in the catalog {cat.path}")
             type_name = spec.name
         spec = cat.types.get(type_name) if type_name is not None else None
         if type_name is not None and spec is None:
-            raise QueryError(f"unknown type {type_name!r} (known: {', '.join(sorted(cat.types))})")
+            raise QueryError(f"unknown type {excerpt(type_name)} (known: {', '.join(sorted(cat.types))})")
         if "shape" in req:
             kind = req["shape"]
             if kind not in ("box", "cylinder", "sphere"):
-                raise QueryError(f"'shape' must be box, cylinder or sphere, got {kind!r}")
+                raise QueryError(f"'shape' must be box, cylinder or sphere, got {excerpt(kind)}")
             size = fields.size(req, "size", self.config)
             shape = Shape(kind, tuple(size))
         elif spec is not None:
@@ -198,10 +199,10 @@ class WorldChanges:
             if "slot" in req:
                 slot = req["slot"]
                 if isinstance(slot, bool) or not isinstance(slot, (int, str)):
-                    raise QueryError(f"'slot' must be a slot number or a slot symbol, got {slot!r}")
+                    raise QueryError(f"'slot' must be a slot number or a slot symbol, got {excerpt(slot)}")
                 parent = f"rack/slot{slot}" if isinstance(slot, int) else self._body_name(slot, "slot")
                 if parent not in w.bodies or w.bodies[parent].cls != "slot":
-                    raise QueryError(f"no rack slot {slot!r}")
+                    raise QueryError(f"no rack slot {excerpt(slot)}")
             elif "parent" in req:
                 parent = self._body_name(req["parent"], "parent", arm_ok=True)
 
@@ -210,7 +211,7 @@ class WorldChanges:
                 # One tag is one physical object: a second sighting must not make a second body.
                 holder = next((b for b in w.bodies.values() if b.epc == epc), None)
                 if holder is not None:
-                    raise QueryError(f"EPC {epc!r} is already {holder.symbol or holder.name}")
+                    raise QueryError(f"EPC {excerpt(epc)} is already {holder.symbol or holder.name}")
             symbol = symbol_req or (w.next_symbol("gr") if cls == "gripper" else name_req)
             name = name_req or symbol
             if not name:
@@ -290,12 +291,12 @@ class WorldChanges:
         """Simulation/test facility: put an arm at a joint vector (rad) or a named pose, no motion."""
         arm = req.get("arm")
         if not isinstance(arm, str) or arm not in self.world.arms:
-            raise QueryError(f"'arm' must be one of {', '.join(self.world.arms)}, got {arm!r}")
+            raise QueryError(f"'arm' must be one of {', '.join(self.world.arms)}, got {excerpt(arm)}")
         q = req.get("q")
         if isinstance(q, str):
             poses = self.config.arms[arm].poses_rad
             if q not in poses:
-                raise QueryError(f"unknown pose {q!r} of {arm} (known: {', '.join(poses)})")
+                raise QueryError(f"unknown pose {excerpt(q)} of {arm} (known: {', '.join(poses)})")
             qv = np.array(poses[q], dtype=float)
         else:
             qv = np.array(fields.numbers(req, "q", 6, what="joint angles (rad) or a pose name"))

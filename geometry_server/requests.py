@@ -7,10 +7,12 @@ import re
 from typing import Any
 
 from geometry_server.config import CellConfig
+from geometry_server.excerpt import excerpt
 from geometry_server.smp import QueryError
 
 IDENT_RE = re.compile(r"[a-z][A-Za-z0-9_]*")
 NAME_RE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_./-]*")
+MAX_NAME_CHARS = 64  # a body name or a constant a request may introduce (it then appears in every fact about it)
 
 
 def number(req: dict, field: str, default: float, *, minimum: float | None = None, maximum: float | None = None,
@@ -18,11 +20,11 @@ def number(req: dict, field: str, default: float, *, minimum: float | None = Non
     """A finite number (at least `minimum`, at most `maximum`: the config key `bound`), or `default` when absent."""
     v = req.get(field, default)
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise QueryError(f"{field!r} must be a finite number, got {v!r}")
+        raise QueryError(f"{field!r} must be a finite number, got {excerpt(v)}")
     if minimum is not None and v < minimum:
-        raise QueryError(f"{field!r} must be at least {minimum:g}, got {v!r}")
+        raise QueryError(f"{field!r} must be at least {minimum:g}, got {excerpt(v)}")
     if maximum is not None and v > maximum:
-        raise QueryError(f"{field!r} must be at most {maximum:g}{f' ({bound})' if bound else ''}, got {v!r}")
+        raise QueryError(f"{field!r} must be at most {maximum:g}{f' ({bound})' if bound else ''}, got {excerpt(v)}")
     return float(v)
 
 
@@ -32,7 +34,7 @@ def count(req: dict, field: str, default: int | None, *, maximum: int | None = N
     if v is None:
         return None
     if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-        raise QueryError(f"{field!r} must be a whole number >= 0, got {v!r}")
+        raise QueryError(f"{field!r} must be a whole number >= 0, got {excerpt(v)}")
     if maximum is not None and v > maximum:
         raise QueryError(f"{field!r} must be at most {maximum}{f' ({bound})' if bound else ''}, got {v}")
     return v
@@ -42,7 +44,7 @@ def flag(req: dict, field: str, default: bool) -> bool:
     """true or false, or `default` when absent."""
     v = req.get(field, default)
     if not isinstance(v, bool):
-        raise QueryError(f"{field!r} must be true or false, got {v!r}")
+        raise QueryError(f"{field!r} must be true or false, got {excerpt(v)}")
     return v
 
 
@@ -52,12 +54,12 @@ def numbers(req: dict, field: str, n: int | None, *, positive: bool = False, wha
     count = f"{n} numbers" if n is not None else "a list of numbers"
     desc = f"{count}: {what}" if what else count
     if not isinstance(v, (list, tuple)) or (n is not None and len(v) != n) or not v:
-        raise QueryError(f"{field!r} must be {desc}, got {v!r}")
+        raise QueryError(f"{field!r} must be {desc}, got {excerpt(v)}")
     for i, x in enumerate(v):
         if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            raise QueryError(f"{field!r}[{i}] must be a finite number, got {x!r}")
+            raise QueryError(f"{field!r}[{i}] must be a finite number, got {excerpt(x)}")
         if positive and not x > 0:
-            raise QueryError(f"{field!r}[{i}] must be > 0, got {x!r}")
+            raise QueryError(f"{field!r}[{i}] must be > 0, got {excerpt(x)}")
     return [float(x) for x in v]
 
 
@@ -100,7 +102,9 @@ def identifier(req: dict, field: str, default: str | None) -> str | None:
     if v is None or (v == "" and field == "symbol"):
         return None
     if not isinstance(v, str) or not IDENT_RE.fullmatch(v):
-        raise QueryError(f"{field!r} must be a constant: a lowercase letter, then letters, digits or '_', got {v!r}")
+        raise QueryError(f"{field!r} must be a constant: a lowercase letter, then letters, digits or '_', got {excerpt(v)}")
+    if len(v) > MAX_NAME_CHARS:
+        raise QueryError(f"{field!r} must be at most {MAX_NAME_CHARS} characters, got {excerpt(v)}")
     return v
 
 
@@ -110,7 +114,9 @@ def name(req: dict, field: str) -> str | None:
     if v is None or v == "":
         return None
     if not isinstance(v, str) or not NAME_RE.fullmatch(v):
-        raise QueryError(f"{field!r} must be a body name (letters, digits, '_', '.', '/', '-'), got {v!r}")
+        raise QueryError(f"{field!r} must be a body name (letters, digits, '_', '.', '/', '-'), got {excerpt(v)}")
+    if len(v) > MAX_NAME_CHARS:
+        raise QueryError(f"{field!r} must be at most {MAX_NAME_CHARS} characters, got {excerpt(v)}")
     return v
 
 
@@ -121,7 +127,7 @@ def normalise(request: Any) -> dict:
     req = dict(request)
     params = req.pop("params", None)
     if params is not None and not isinstance(params, dict):
-        raise QueryError(f"'params' must be a map of extra request fields, got {params!r}")
+        raise QueryError(f"'params' must be a map of extra request fields, got {excerpt(params)}")
     if isinstance(params, dict):  # the bus message carries extra fields under params
         for k, v in params.items():
             req.setdefault(k, v)
@@ -132,5 +138,5 @@ def args_of(req: dict) -> list[str]:
     """The predicate's arguments: a list of constants."""
     args = req.get("args", [])
     if not isinstance(args, (list, tuple)) or not all(isinstance(a, str) for a in args):
-        raise QueryError(f"'args' must be a list of constants (strings), got {args!r}")
+        raise QueryError(f"'args' must be a list of constants (strings), got {excerpt(args)}")
     return list(args)

@@ -28,6 +28,7 @@ from bus.errors import DecodeError
 from bus.messages import GeometryAudit, GeometryReply, GeometryRequest, WorldState
 from bus.presence import declare_presence
 from bus.session import Bus
+from geometry_server.excerpt import cap, excerpt
 
 log = logging.getLogger(__name__)
 
@@ -95,7 +96,7 @@ class GeometryServer:
         except DecodeError as exc:
             with self._lock:
                 self.bad += 1
-            log.warning("%s", exc)
+            log.warning("%s", cap(str(exc)))
             self._reply(query, {"ok": False, "error": str(exc)}, {"undecodable": True}, received_ns)
             return
         pool = self._lane(self._service.lane(request))
@@ -133,12 +134,15 @@ class GeometryServer:
         try:
             reply = self._service.handle(dict(request, args=list(request.get("args", ()))))
         except Exception as exc:  # the server outlives any single bad request
-            log.exception("request %s failed", request)
+            log.exception("request %s failed", excerpt(request))
             reply = {"ok": False, "error": f"internal error: {type(exc).__name__}: {exc}"}
         self._reply(query, reply, request, received_ns)
 
     def _reply(self, query: zenoh.Query, reply: dict[str, Any], request: dict[str, Any], received_ns: int) -> None:
         fields = {k: v for k, v in reply.items() if k in REPLY_FIELDS and k != "extra"}
+        if fields.get("error"):  # every error path ends here: quote at most a short, marked excerpt of the input
+            fields["error"] = cap(str(fields["error"]))
+            fields["reason"] = cap(str(fields.get("reason", "")))
         extra = {k: v for k, v in reply.items() if k not in REPLY_FIELDS}
         fields.setdefault("ok", False)
         fields["facts"] = tuple(fields.get("facts", ()))

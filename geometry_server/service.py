@@ -30,15 +30,16 @@ import numpy as np
 from geobdi.errors import GeobdiError
 from geobdi.paths import DEFAULT_CELL_CONFIG
 from geometry_server import abstractions as ab
+from geometry_server import requests as fields
 from geometry_server.budget import Budget, Cancelled
 from geometry_server.changes import WAIT_TIMEOUT_S, WorldChanges
 from geometry_server.config import CellConfig, load_cell_config
+from geometry_server.excerpt import cap, excerpt, listing
 from geometry_server.facts import literal, split_annotation
 from geometry_server.interface import Interface, IntResult
 from geometry_server.motion import Clock, RealClock, SweptVolume, dense_steps, run_motion, world_state
-from geometry_server.smp import QueryError, parse_task
-from geometry_server import requests as fields
 from geometry_server.planner import path_valid
+from geometry_server.smp import QueryError, parse_task
 from geometry_server.world import World, WorldError
 
 __all__ = ["GeometryService", "KINDS"]
@@ -105,17 +106,18 @@ class GeometryService(WorldChanges):
             req = fields.normalise(request)
             kind = req.get("kind")
             if not isinstance(kind, str) or kind not in KINDS:
-                raise QueryError(f"unknown request kind {kind!r} (known: {', '.join(KINDS)})")
+                raise QueryError(f"unknown request kind {excerpt(kind)} (known: {', '.join(KINDS)})")
             reply = getattr(self, f"_do_{kind}")(req)
         except (GeobdiError, ValueError, TypeError, KeyError) as exc:
             if not isinstance(exc, GeobdiError):
                 # Most of these are missing or mistyped request fields, but a bug raises them too:
                 # keep the traceback in the server log so one is never mistaken for a bad request.
-                log.warning("request %r answered as bad (%s)", request, type(exc).__name__, exc_info=True)
+                log.warning("request %s answered as bad (%s)", excerpt(request), type(exc).__name__, exc_info=True)
             msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
             if isinstance(exc, KeyError):
-                msg = f"missing field {msg!r}"
-            return {"ok": False, "error": str(msg), "facts": [], "plan": None, "reason": str(msg),
+                msg = f"missing field {excerpt(msg)}"
+            msg = cap(str(msg))  # whatever raised it, a reply never echoes unbounded input
+            return {"ok": False, "error": msg, "facts": [], "plan": None, "reason": msg,
                     "planning_ms": (time.perf_counter() - t0) * 1e3}
         reply.setdefault("facts", [])
         reply.setdefault("plan", None)
@@ -357,12 +359,12 @@ class GeometryService(WorldChanges):
         pred = req.get("pred")
         args = fields.args_of(req)
         if not isinstance(pred, str) or pred not in FACT_PREDICATES:
-            raise QueryError(f"unknown fact predicate {pred!r} (known: att/0..2, vol/1, coll/2, near/0..2)")
+            raise QueryError(f"unknown fact predicate {excerpt(pred)} (known: att/0..2, vol/1, coll/2, near/0..2)")
         with self.world.lock:
             w = self.world
             for a in args:
                 if a not in w.symbols():
-                    raise QueryError(f"unknown object {a!r} (known: {', '.join(w.symbols())})")
+                    raise QueryError(f"unknown object {excerpt(a)} (known: {listing(w.symbols())})")
             if pred == "att":
                 if len(args) > 2:
                     raise QueryError(f"att takes 0, 1 or 2 arguments, got {len(args)}")
@@ -385,7 +387,7 @@ class GeometryService(WorldChanges):
                     return {"ok": holds, "facts": [literal("near", *args, negated=not holds)]}
                 return {"ok": True, "facts": [literal("near", a, b) for a, b in pairs]}
             if len(args) != 2 or args[0] == args[1]:
-                raise QueryError(f"coll takes 2 different objects, got {args}")
+                raise QueryError(f"coll takes 2 different objects, got {excerpt(args)}")
             samples = fields.count(req, "samples", None, maximum=self.config.limits.max_samples, bound="limits.max_samples")
             rng = np.random.default_rng(self.request_seed("facts", "coll", args))
             ans = ab.coll(w, args[0], args[1], rng, samples=0)  # the proofs are cheap: no snapshot needed

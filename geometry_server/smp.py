@@ -12,6 +12,7 @@ import numpy as np
 from geobdi.errors import GeobdiError
 from geometry_server.budget import Budget
 from geometry_server.config import GoalSpec, PredicateConfig
+from geometry_server.excerpt import excerpt, listing
 from geometry_server.facts import strip_reserved
 from geometry_server.robots import IkOptions
 from geometry_server.transforms import from_xyz_rpy, invert
@@ -75,32 +76,32 @@ def parse_task(world: World, pred_name: str, args: Sequence[str]) -> Task:
     pred = preds.get(pred_name)
     if pred is None:
         known = ", ".join(p.signature for p in preds.values())
-        raise QueryError(f"unknown predicate {pred_name!r} (known: {known})")
+        raise QueryError(f"unknown predicate {excerpt(pred_name)} (known: {known})")
     args = [str(a) for a in args]
     # INT(canMov, k1, curr, t1, null): trailing nulls pad to the largest arity (paper §3).
     while len(args) > pred.arity and args[-1] == "null":
         args.pop()
     if len(args) != pred.arity:
-        raise QueryError(f"{pred.signature} takes {pred.arity} arguments ({', '.join(pred.params)}), got {len(args)}: {args}")
+        raise QueryError(f"{pred.signature} takes {pred.arity} arguments ({', '.join(pred.params)}), got {len(args)}: {excerpt(args)}")
     for i, (param, value) in enumerate(zip(pred.params, args)):
         where = f"{pred.name} argument {i + 1} ({param})"
         if param == "curr":
             if value != "curr":
-                raise QueryError(f"{where} must be 'curr' (only the current pose can be the start), got {value!r}")
+                raise QueryError(f"{where} must be 'curr' (only the current pose can be the start), got {excerpt(value)}")
             continue
         if value == "curr":
             raise QueryError(f"{where}: 'curr' stands for the current pose and only fits the curr parameter")
     arm = args[pred.arm_index]
     if arm not in world.arms:
         raise QueryError(f"{pred.name} argument {pred.arm_index + 1} ({pred.params[pred.arm_index]}) must be an arm "
-                         f"({', '.join(world.arms)}), got {arm!r}")
+                         f"({', '.join(world.arms)}), got {excerpt(arm)}")
     target = args[pred.target_index]
     is_pose = target in world.config.arms[arm].poses_rad
     if not is_pose and target not in world.symbols():
-        raise QueryError(f"unknown object {target!r} in {pred.name} argument {pred.target_index + 1} "
-                         f"(known: {', '.join(world.symbols())}; poses of {arm}: {', '.join(world.config.arms[arm].poses_rad)})")
+        raise QueryError(f"unknown object {excerpt(target)} in {pred.name} argument {pred.target_index + 1} "
+                         f"(known: {listing(world.symbols())}; poses of {arm}: {listing(world.config.arms[arm].poses_rad)})")
     if target in world.arms:
-        raise QueryError(f"{pred.name} argument {pred.target_index + 1}: the target {target!r} is an arm")
+        raise QueryError(f"{pred.name} argument {pred.target_index + 1}: the target {excerpt(target)} is an arm")
     gripper = held = None
     if pred.gripper_index is not None:
         gripper = args[pred.gripper_index]
@@ -108,20 +109,20 @@ def parse_task(world: World, pred_name: str, args: Sequence[str]) -> Task:
             tool = world.tool_of(arm)
             gripper = world.bodies[tool].symbol if tool else None
         elif gripper not in world.symbols():
-            raise QueryError(f"unknown object {gripper!r} in {pred.name} argument {pred.gripper_index + 1}")
+            raise QueryError(f"unknown object {excerpt(gripper)} in {pred.name} argument {pred.gripper_index + 1}")
         elif world.class_of(gripper) != "gripper":
-            raise QueryError(f"{pred.name} argument {pred.gripper_index + 1} must be a gripper, {gripper!r} is a {world.class_of(gripper)}")
+            raise QueryError(f"{pred.name} argument {pred.gripper_index + 1} must be a gripper, {excerpt(gripper)} is a {world.class_of(gripper)}")
     if pred.held_index is not None:
         held = args[pred.held_index]
         if held not in world.symbols():
-            raise QueryError(f"unknown object {held!r} in {pred.name} argument {pred.held_index + 1}")
+            raise QueryError(f"unknown object {excerpt(held)} in {pred.name} argument {pred.held_index + 1}")
         if held in world.arms or not world.main_body(held).movable:
-            raise QueryError(f"{pred.name} argument {pred.held_index + 1}: {held!r} cannot be held (not movable)")
+            raise QueryError(f"{pred.name} argument {pred.held_index + 1}: {excerpt(held)} cannot be held (not movable)")
     for i, value in enumerate(args):
         if i in (pred.arm_index, pred.target_index, pred.gripper_index, pred.held_index) or value in ("curr", "null"):
             continue
         if value not in world.symbols():
-            raise QueryError(f"unknown object {value!r} in {pred.name} argument {i + 1}")
+            raise QueryError(f"unknown object {excerpt(value)} in {pred.name} argument {i + 1}")
     task = Task(pred, tuple(args), arm, target, gripper, held)
     if not is_pose and not _matching_goals(world, task):
         body = world.main_body(target)

@@ -13,6 +13,7 @@ import numpy as np
 from geobdi.errors import GeobdiError
 from geometry_server.collision import CollisionScene
 from geometry_server.config import BodyConfig, CellConfig, TypeSpec
+from geometry_server.excerpt import excerpt, listing
 from geometry_server.robots import Arm, ArmSpec, load_arm
 from geometry_server.shapes import Shape
 from geometry_server.transforms import from_xyz_rpy, invert, relative
@@ -194,7 +195,7 @@ class World:
         return ObjectKind.MOVABLE if self.bodies[bodies[0]].movable else ObjectKind.STATIC
 
     def unknown(self, symbol: str) -> WorldError:
-        return WorldError(f"unknown object {symbol!r} (known: {', '.join(self.symbols())})")
+        return WorldError(f"unknown object {excerpt(symbol)} (known: {listing(self.symbols())})")
 
     def main_body(self, symbol: str) -> BodyState:
         """The body of a (non-arm) constant; for a symbol over several bodies, the first one."""
@@ -231,7 +232,7 @@ class World:
             arm = body.split("/", 1)[0]
             if arm in self.arms:
                 return self.arms[arm].link_poses(self._q[arm])[body]
-            raise WorldError(f"unknown body {body!r}")
+            raise WorldError(f"unknown body {excerpt(body)}")
         if b.parent is None:
             return b.rel_pose.copy()
         if b.parent in self.arms:
@@ -282,12 +283,12 @@ class World:
         (the lock-in motion), any other parent within `motion.attach_distance_m` (shape to shape).
         """
         if child not in self.bodies:
-            raise WorldError(f"unknown body {child!r}")
+            raise WorldError(f"unknown body {excerpt(child)}")
         b = self.bodies[child]
         if not b.movable:
             raise WorldError(f"{child} is static and cannot be attached")
         if parent not in self.arms and parent not in self.bodies:
-            raise WorldError(f"unknown body or arm {parent!r}")
+            raise WorldError(f"unknown body or arm {excerpt(parent)}")
         if parent == child or (parent in self.bodies and child in self._ancestors(parent)):
             raise WorldError(f"attaching {child} to {parent} would make a cycle")
         type_spec = self.config.catalog.types.get(b.type_name) if b.type_name else None
@@ -314,7 +315,7 @@ class World:
     def detach(self, child: str) -> None:
         """Release `child`: it stays where it is now as a free world body."""
         if child not in self.bodies:
-            raise WorldError(f"unknown body {child!r}")
+            raise WorldError(f"unknown body {excerpt(child)}")
         if self.bodies[child].parent is None:
             raise WorldError(f"{child} is not attached to anything")
         self._set_parent(child, None, None, None)
@@ -409,7 +410,7 @@ class World:
         """Put a free (or root-level) body somewhere else; what is attached to it moves along."""
         b = self.bodies.get(body)
         if b is None:
-            raise WorldError(f"unknown body {body!r}")
+            raise WorldError(f"unknown body {excerpt(body)}")
         if not b.movable:
             raise WorldError(f"{body} is static")
         if b.parent is None:
@@ -441,15 +442,15 @@ class World:
         Everything is checked before the world changes: a refused add_body leaves no trace.
         """
         if name.split("/", 1)[0] in self.arms:
-            raise WorldError(f"body name {name!r} is reserved for the links of {name.split('/', 1)[0]}")
+            raise WorldError(f"body name {excerpt(name)} is reserved for the links of {name.split('/', 1)[0]}")
         if name in self.bodies:
-            raise WorldError(f"body {name!r} exists already")
+            raise WorldError(f"body {excerpt(name)} exists already")
         if symbol is not None and (symbol in self.arms or any(b.symbol == symbol for b in self.bodies.values())):
-            raise WorldError(f"symbol {symbol!r} is taken")
+            raise WorldError(f"symbol {excerpt(symbol)} is taken")
         if symbol in ("curr", "null"):
             raise WorldError(f"{symbol!r} is reserved")
         if parent is not None and parent not in self.bodies and parent not in self.arms:
-            raise WorldError(f"unknown body or arm {parent!r}")
+            raise WorldError(f"unknown body or arm {excerpt(parent)}")
         if parent is None and pose is None:
             raise WorldError(f"{name}: needs a slot/parent or a pose")
         if pose is not None and not np.all(np.isfinite(pose)):
@@ -490,7 +491,7 @@ class World:
 
     def remove_body(self, name: str) -> None:
         if name not in self.bodies:
-            raise WorldError(f"unknown body {name!r}")
+            raise WorldError(f"unknown body {excerpt(name)}")
         if self.children(name):
             raise WorldError(f"{name} still carries {self.children(name)}")
         b = self.bodies[name]
