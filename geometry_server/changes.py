@@ -188,6 +188,8 @@ class WorldChanges:
         else:
             raise QueryError("add_body needs a 'type', an 'epc' or a 'shape' with 'size'")
         cls = fields.identifier(req, "class", spec.cls if spec else "obstacle")
+        # `symbol` "" or null: none, a body of geometry only (as in the config); absent: a default (below)
+        anonymous = "symbol" in req and req["symbol"] in (None, "")
         symbol_req = fields.identifier(req, "symbol", None)
         name_req = fields.name(req, "name")
         movable = fields.flag(req, "movable", True)
@@ -212,10 +214,18 @@ class WorldChanges:
                 holder = next((b for b in w.bodies.values() if b.epc == epc), None)
                 if holder is not None:
                     raise QueryError(f"EPC {excerpt(epc)} is already {holder.symbol or holder.name}")
-            symbol = symbol_req or (w.next_symbol("gr") if cls == "gripper" else name_req)
+            if anonymous:
+                symbol = None
+            elif symbol_req is not None:
+                symbol = symbol_req
+            elif cls == "gripper":
+                symbol = w.next_symbol("gr")  # a new tool from the rack: gr7 after gr1..gr6
+            else:  # the name is the symbol when it is a constant; a name like "cell/plate" is geometry only
+                symbol = name_req if name_req is not None and fields.IDENT_RE.fullmatch(name_req) else None
             name = name_req or symbol
             if not name:
-                raise QueryError("add_body needs a 'name' or a 'symbol'")
+                raise QueryError("add_body needs a 'name' or a 'symbol'" if not anonymous
+                                 else "add_body without a symbol needs a 'name'")
 
             def apply() -> None:  # World.add_body checks everything before it changes anything
                 w.add_body(name, shape, cls=cls, symbol=symbol, parent=parent, pose=pose, type_name=type_name,
