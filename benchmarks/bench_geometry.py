@@ -1,5 +1,8 @@
 """Geometry-server benchmark on the default cell (in-process): INT latency per predicate, planning, obsSome/obsAll, IK, checks; prints JSON.
 
+Also under concurrency: k1's INT while k2 moves back and forth beside it (`int_beside_motion`), and
+`describe` over Zenoh while a maximal coll runs (`describe_beside_coll`).
+
 Run from the repository root: `python benchmarks/bench_geometry.py [--quick]`.
 The query set and the statistics are transport-independent: `run_queries(ask, queries)` takes any
 `ask(request) -> reply` callable, so the same queries can be sent through the Zenoh server
@@ -272,6 +275,113 @@ def zenoh_floor(session: Any, service: GeometryService, queries: list[dict]) -> 
     return out
 
 
+def int_beside_motion(rounds: int = 10, speed_factor: float = 1.0) -> dict[str, Any]:
+    """k1's INT while k2 shuttles between slot5 and home beside it (real-time motions, speed_factor), against
+    the same queries with k2 at rest at home. A false refusal: INT false beside the motion, true at rest, and
+    no obsAll(k2,..) fact saying that k2 is why — `[moving]` for its motion in flight, `[exact]`/`[bounded]`
+    for k2 standing over slot5 between two motions (a motion keeps the margin from an arm at rest) — as the
+    issue's `in collision where it stands: []` was."""
+    import threading
+
+    from geometry_server.motion import RealClock
+
+    service = GeometryService.from_config(None, seed=0, speed_factor=speed_factor, clock=RealClock())
+    targets = ("gr1", "gr2", "gr3", "slot6", "ws1", "pc")
+    queries = [{"kind": "int", "pred": "canMov", "args": ["k1", "curr", t]} for t in targets]
+    at_rest = {q["args"][2]: service.handle(q)["ok"] for q in queries}  # also warms the IK cache
+
+    def timed(q: dict) -> tuple[float, dict]:
+        t0 = time.perf_counter()
+        r = service.handle(q)
+        return (time.perf_counter() - t0) * 1e3, r
+
+    idle = [timed(q)[0] for _ in range(rounds) for q in queries]
+    stop = threading.Event()
+
+    def shuttle() -> None:
+        i = 0
+        while not stop.is_set():
+            service.handle({"kind": "act", "pred": "canMov", "args": ["k2", "curr", ("slot5", "home")[i % 2]]})
+            i += 1
+
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(0.001)  # as `geobdi geometry` runs: the mover's planning hands the GIL over sooner
+    mover = threading.Thread(target=shuttle, daemon=True)
+    mover.start()
+    busy: list[float] = []
+    moving_refusals = standing_refusals = false_refusals = while_moving = 0
+    examples: list[str] = []
+    try:
+        while len(busy) < rounds * len(queries):
+            for q in queries:
+                moving = "k2" in service.reservations()
+                ms, r = timed(q)
+                busy.append(ms)
+                while_moving += moving
+                if r["ok"]:
+                    continue
+                if any(f.startswith("obsAll(k2,") and f.endswith("[moving]") for f in r["facts"]):
+                    moving_refusals += 1
+                elif any(f.startswith("obsAll(k2,") for f in r["facts"]):
+                    standing_refusals += 1
+                elif at_rest[q["args"][2]]:
+                    false_refusals += 1
+                    examples.append(f"{q['args'][2]}: {r['reason']} {r['facts']}")
+    finally:
+        stop.set()
+        mover.join(60)
+        sys.setswitchinterval(switch)
+    p50_idle, p50_busy = percentile(idle, 50), percentile(busy, 50)
+    return {"idle_ms": summary_ms(idle), "beside_motion_ms": summary_ms(busy),
+            "p50_ratio": p50_busy / p50_idle if p50_idle else None, "asked_while_k2_moved": while_moving,
+            "k2_motions": service.motions, "refused_for_k2s_motion": moving_refusals,
+            "refused_for_k2_standing_beside": standing_refusals,
+            "false_refusals": false_refusals, "false_refusal_examples": examples[:5]}
+
+
+def describe_beside_coll(n: int = 200) -> dict[str, Any]:
+    """`describe` over Zenoh, idle and while a maximal coll (limits.max_samples, no witness to find) runs."""
+    import tempfile
+
+    from bus.config import BusOptions
+    from bus.messages import GeometryRequest
+    from bus.presence import wait_for_roles
+    from bus.session import Bus, open_session
+    from geobdi.supervise import ProcessGroup, free_port, geobdi_command, wait_for_port
+    from geometry_server.client import GeometryClient
+
+    samples = GeometryService.from_config(None).config.limits.max_samples
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    with ProcessGroup(log_dir=Path(tempfile.mkdtemp(prefix="bench-geometry-coll-"))) as group:
+        group.start("router", geobdi_command("router", "--listen", endpoint))
+        wait_for_port(port, 15)
+        group.start("geometry", geobdi_command("geometry", "--connect", endpoint, "--cell", "bench", "--mode", "peer"))
+        with open_session(BusOptions(cell="bench", connect=(endpoint,), mode="peer")) as session:
+            wait_for_roles(session, "bench", [("geometry", "server")], timeout_s=60)
+            bus = Bus(session, "bench")
+            client = GeometryClient(bus, requester="bench")
+            describe = GeometryRequest("describe")
+
+            def timed() -> float:
+                t0 = time.perf_counter()
+                client.ask(describe, timeout_s=30)
+                return (time.perf_counter() - t0) * 1e3
+
+            idle = [timed() for _ in range(n)]
+            coll = client.ask_async(GeometryRequest("facts", "coll", ("k1", "ws2"), "bench", {"samples": samples}),
+                                    timeout_s=120)
+            client.ask(describe, timeout_s=30)  # in order on one route: the coll is in its lane now
+            busy = []
+            while len(busy) < n and not coll.done():
+                busy.append(timed())
+            overlapped = not coll.done()
+            client.close()
+            bus.close()
+    return {"idle_ms": summary_ms(idle), "beside_maximal_coll_ms": summary_ms(busy), "coll_samples": samples,
+            "coll_still_running_at_the_end": overlapped}
+
+
 def _merge(single_runs: list[dict]) -> dict[str, Any]:
     """Per-predicate statistics over many one-query runs (as run_queries reports them)."""
     lat: dict[str, list[float]] = {}
@@ -317,6 +427,8 @@ def run(quick: bool = False) -> dict[str, Any]:
     result["zenoh_floor_ms_p50"] = {k: v["floor_ms"]["p50"] for k, v in remote["zenoh_floor"].items()}
     result["zenoh_transport_only_ratio_p50"] = {k: v["transport_only_ratio_p50"] for k, v in remote["zenoh_floor"].items()}
     result["zenoh_overhead_p50_ratio_separate_runs"] = overhead(warm, remote["int_warm_ik"])
+    result["beside_motion"] = beside = int_beside_motion(5 if quick else 20)
+    result["describe_beside_coll"] = beside_coll = describe_beside_coll(100 if quick else 300)
     via_router = over_zenoh(queries, "client")
     result["over_zenoh_via_router"] = via_router
     result["zenoh_overhead_p50_ratio_via_router"] = overhead(warm, via_router["int_warm_ik"])
@@ -326,6 +438,11 @@ def run(quick: bool = False) -> dict[str, Any]:
         "canMov_planner_p50_met": warm["canMov"]["planner_ms"]["p50"] <= 20.0,
         "checks_per_s_target": 50_000,
         "checks_per_s_met": result["checks_default_cell_k1"]["checks_per_s"] >= 50_000,
+        "int_beside_motion_p50_ratio_target": 1.5,
+        "int_beside_motion_p50_ratio_met": beside["p50_ratio"] is not None and beside["p50_ratio"] <= 1.5,
+        "int_beside_motion_false_refusals_met": beside["false_refusals"] == 0,
+        "describe_beside_coll_p99_target_ms": 10.0,
+        "describe_beside_coll_p99_met": (beside_coll["beside_maximal_coll_ms"]["p99"] or 1e9) <= 10.0,
     })
     scaling = result["engine"].get("scaling") if isinstance(result["engine"], dict) else None
     if isinstance(scaling, dict) and "ratio_1000_over_10" in scaling:
