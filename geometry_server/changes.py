@@ -3,7 +3,8 @@
 A change takes the locks of every arm it concerns (`_change`), so no moving arm's carried geometry or
 target changes under it, and never puts a body into the swept volume of a motion in flight
 (`_apply_clear`). The methods use GeometryService's state (world, config, arm locks, reservations,
-the targets of acts in progress, the named pose of each arm); see geometry_server.service.
+the targets of acts in progress, the named pose of each arm, the stop event that ends every wait when the
+server shuts down); see geometry_server.service.
 """
 
 from __future__ import annotations
@@ -17,7 +18,9 @@ import numpy as np
 
 from geometry_server import abstractions as ab
 from geometry_server import requests as fields
+from geometry_server.budget import Cancelled
 from geometry_server.config import pose_from_list
+from geometry_server.excerpt import excerpt, listing
 from geometry_server.facts import literal
 from geometry_server.motion import arm_geometry
 from geometry_server.shapes import Shape
@@ -34,19 +37,19 @@ class WorldChanges:
         """The body a request field names (a symbol or a body name); an arm only where `arm_ok`. Caller holds world.lock."""
         w = self.world
         if not isinstance(ref, str) or not ref:
-            raise QueryError(f"{field!r} must name an object (a symbol or a body name), got {ref!r}")
+            raise QueryError(f"{field!r} must name an object (a symbol or a body name), got {excerpt(ref)}")
         if ref in w.arms:
             if arm_ok:
                 return ref
-            raise QueryError(f"{field!r} must name a movable body; {ref!r} is an arm")
+            raise QueryError(f"{field!r} must name a movable body; {excerpt(ref)} is an arm")
         arm = ref.split("/", 1)[0]
         if arm in w.arms and ref not in w.bodies:
-            raise QueryError(f"{field!r} must name a movable body; {ref!r} is a link of {arm}")
+            raise QueryError(f"{field!r} must name a movable body; {excerpt(ref)} is a link of {arm}")
         if ref in w.bodies:
             return ref
         bodies = w.bodies_of(ref)
         if not bodies:
-            raise QueryError(f"unknown object {ref!r} in {field!r} (known: {', '.join(w.symbols())})")
+            raise QueryError(f"unknown object {excerpt(ref)} in {field!r} (known: {listing(w.symbols())})")
         return bodies[0]
 
     def _sym(self, body: str) -> str:
@@ -80,8 +83,11 @@ class WorldChanges:
             taken: list[threading.Lock] = []
             try:
                 for lk in locks:
-                    if not lk.acquire(timeout=max(0.0, deadline - time.monotonic())):
-                        raise WorldError(f"waited {WAIT_TIMEOUT_S:.0f} s for {', '.join(sorted(arms))} to stop moving")
+                    while not lk.acquire(timeout=min(0.1, max(0.0, deadline - time.monotonic()))):
+                        if self._stop.is_set():
+                            raise Cancelled("waiting for an arm to stop moving")
+                        if time.monotonic() >= deadline:
+                            raise WorldError(f"waited {WAIT_TIMEOUT_S:.0f} s for {', '.join(sorted(arms))} to stop moving")
                     taken.append(lk)
                 with self.world.lock:
                     if self._concerned(names()) <= arms:
@@ -148,6 +154,8 @@ class WorldChanges:
             if not hit:
                 return
             revert()
+            if self._stop.is_set():
+                raise Cancelled("waiting for a motion in flight to end")
             if time.monotonic() >= deadline:
                 raise WorldError(f"{names[0]} would land in the path of {hit[0]}'s motion in flight")
             self._changed.wait(timeout=0.5)
@@ -158,43 +166,45 @@ class WorldChanges:
         type_name = req.get("type")
         epc = req.get("epc")
         if type_name is not None and not isinstance(type_name, str):
-            raise QueryError(f"'type' must be a catalog type name, got {type_name!r}")
+            raise QueryError(f"'type' must be a catalog type name, got {excerpt(type_name)}")
         if epc is not None and not isinstance(epc, str):
-            raise QueryError(f"'epc' must be an EPC string, got {epc!r}")
+            raise QueryError(f"'epc' must be an EPC string, got {excerpt(epc)}")
         if type_name is None and epc is not None:
             spec = cat.type_of_epc(epc)
             if spec is None:
-                raise QueryError(f"EPC {epc!r} is not in the catalog {cat.path}")
+                raise QueryError(f"EPC {excerpt(epc)} is not in the catalog {cat.path}")
             type_name = spec.name
         spec = cat.types.get(type_name) if type_name is not None else None
         if type_name is not None and spec is None:
-            raise QueryError(f"unknown type {type_name!r} (known: {', '.join(sorted(cat.types))})")
+            raise QueryError(f"unknown type {excerpt(type_name)} (known: {', '.join(sorted(cat.types))})")
         if "shape" in req:
             kind = req["shape"]
             if kind not in ("box", "cylinder", "sphere"):
-                raise QueryError(f"'shape' must be box, cylinder or sphere, got {kind!r}")
-            size = fields.numbers(req, "size", None, positive=True)
+                raise QueryError(f"'shape' must be box, cylinder or sphere, got {excerpt(kind)}")
+            size = fields.size(req, "size", self.config)
             shape = Shape(kind, tuple(size))
         elif spec is not None:
             shape = spec.shape
         else:
             raise QueryError("add_body needs a 'type', an 'epc' or a 'shape' with 'size'")
         cls = fields.identifier(req, "class", spec.cls if spec else "obstacle")
+        # `symbol` "" or null: none, a body of geometry only (as in the config); absent: a default (below)
+        anonymous = "symbol" in req and req["symbol"] in (None, "")
         symbol_req = fields.identifier(req, "symbol", None)
         name_req = fields.name(req, "name")
         movable = fields.flag(req, "movable", True)
         pose = None
-        if "pose" in req:
-            pose = pose_from_list(fields.numbers(req, "pose", 6, what="x, y, z (m), roll, pitch, yaw (deg)"))
+        if "pose" in req:  # relative to the parent when there is one (checked again once placed)
+            pose = pose_from_list(fields.pose(req, "pose", self.config, relative="parent" in req or "slot" in req))
         with self.world.lock:
             parent = None
             if "slot" in req:
                 slot = req["slot"]
                 if isinstance(slot, bool) or not isinstance(slot, (int, str)):
-                    raise QueryError(f"'slot' must be a slot number or a slot symbol, got {slot!r}")
+                    raise QueryError(f"'slot' must be a slot number or a slot symbol, got {excerpt(slot)}")
                 parent = f"rack/slot{slot}" if isinstance(slot, int) else self._body_name(slot, "slot")
                 if parent not in w.bodies or w.bodies[parent].cls != "slot":
-                    raise QueryError(f"no rack slot {slot!r}")
+                    raise QueryError(f"no rack slot {excerpt(slot)}")
             elif "parent" in req:
                 parent = self._body_name(req["parent"], "parent", arm_ok=True)
 
@@ -203,15 +213,28 @@ class WorldChanges:
                 # One tag is one physical object: a second sighting must not make a second body.
                 holder = next((b for b in w.bodies.values() if b.epc == epc), None)
                 if holder is not None:
-                    raise QueryError(f"EPC {epc!r} is already {holder.symbol or holder.name}")
-            symbol = symbol_req or (w.next_symbol("gr") if cls == "gripper" else name_req)
+                    raise QueryError(f"EPC {excerpt(epc)} is already {holder.symbol or holder.name}")
+            if anonymous:
+                symbol = None
+            elif symbol_req is not None:
+                symbol = symbol_req
+            elif cls == "gripper":
+                symbol = w.next_symbol("gr")  # a new tool from the rack: gr7 after gr1..gr6
+            else:  # the name is the symbol when it is a constant; a name like "cell/plate" is geometry only
+                symbol = name_req if name_req is not None and fields.IDENT_RE.fullmatch(name_req) else None
             name = name_req or symbol
             if not name:
-                raise QueryError("add_body needs a 'name' or a 'symbol'")
+                raise QueryError("add_body needs a 'name' or a 'symbol'" if not anonymous
+                                 else "add_body without a symbol needs a 'name'")
 
             def apply() -> None:  # World.add_body checks everything before it changes anything
                 w.add_body(name, shape, cls=cls, symbol=symbol, parent=parent, pose=pose, type_name=type_name,
                            epc=epc, movable=movable)
+                xyz = w.pose_of(name)[:3, 3]
+                if not self.config.in_workspace(xyz):
+                    w.remove_body(name)
+                    raise QueryError(f"{name} would be at {[round(float(x), 3) for x in xyz]} m, outside the cell's "
+                                     f"workspace {list(self.config.workspace_min_m)} .. {list(self.config.workspace_max_m)} m")
 
             self._apply_clear(apply, lambda: w.remove_body(name), lambda: [name])
             facts = [literal(cls, symbol)] if symbol else []
@@ -231,7 +254,7 @@ class WorldChanges:
     def _do_move_body(self, req: dict) -> dict:
         """Put a free body elsewhere (the transfer system moving pc). A body that still touches its parent
         there (within attach_distance_m) stays attached; otherwise it is released (~att, ~inToolRack)."""
-        target = pose_from_list(fields.numbers(req, "pose", 6, what="x, y, z (m), roll, pitch, yaw (deg)"))
+        target = pose_from_list(fields.pose(req, "pose", self.config))
         with self.world.lock:
             body = self._body_name(req.get("body"), "body")
 
@@ -278,12 +301,12 @@ class WorldChanges:
         """Simulation/test facility: put an arm at a joint vector (rad) or a named pose, no motion."""
         arm = req.get("arm")
         if not isinstance(arm, str) or arm not in self.world.arms:
-            raise QueryError(f"'arm' must be one of {', '.join(self.world.arms)}, got {arm!r}")
+            raise QueryError(f"'arm' must be one of {', '.join(self.world.arms)}, got {excerpt(arm)}")
         q = req.get("q")
         if isinstance(q, str):
             poses = self.config.arms[arm].poses_rad
             if q not in poses:
-                raise QueryError(f"unknown pose {q!r} of {arm} (known: {', '.join(poses)})")
+                raise QueryError(f"unknown pose {excerpt(q)} of {arm} (known: {', '.join(poses)})")
             qv = np.array(poses[q], dtype=float)
         else:
             qv = np.array(fields.numbers(req, "q", 6, what="joint angles (rad) or a pose name"))

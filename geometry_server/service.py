@@ -20,7 +20,8 @@ import hashlib
 import logging
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -29,14 +30,16 @@ import numpy as np
 from bus.errors import GeobdiError
 from bus.paths import DEFAULT_CELL_CONFIG
 from geometry_server import abstractions as ab
+from geometry_server import requests as fields
+from geometry_server.budget import Budget, Cancelled
 from geometry_server.changes import WAIT_TIMEOUT_S, WorldChanges
 from geometry_server.config import CellConfig, load_cell_config
+from geometry_server.excerpt import cap, excerpt, listing
 from geometry_server.facts import literal, split_annotation
 from geometry_server.interface import Interface, IntResult
-from geometry_server.motion import Clock, RealClock, SweptVolume, run_motion, world_state
+from geometry_server.motion import Clock, RealClock, SweptVolume, dense_steps, run_motion, world_state
+from geometry_server.planner import path_valid
 from geometry_server.smp import QueryError, parse_task
-from geometry_server import requests as fields
-from geometry_server.planner import interpolate_path
 from geometry_server.world import World, WorldError
 
 __all__ = ["GeometryService", "KINDS"]
@@ -73,6 +76,7 @@ class GeometryService(WorldChanges):
         # its lock, so an arm's last snapshot serves its next INT as long as the world has not changed.
         self._snapshots: dict[str, tuple[int, World]] = {}
         self._changed = threading.Condition(world.lock)  # a reservation ended / the world changed
+        self._stop = threading.Event()  # shutdown(): every request in progress gives up
         self._arm_locks = {a: threading.Lock() for a in world.arms}
         self.interface = Interface(world, self.config.planner, np.random.default_rng(seed),
                                    reservations=lambda: list(self._reservations.values()))
@@ -90,7 +94,7 @@ class GeometryService(WorldChanges):
         clock: Clock | None = None,
         on_world: Callable[[dict], None] | None = None,
     ) -> GeometryService:
-        """Load the cell config (default: geobdi.paths.DEFAULT_CELL_CONFIG) and build the world."""
+        """Load the cell config (default: bus.paths.DEFAULT_CELL_CONFIG) and build the world."""
         config = load_cell_config(DEFAULT_CELL_CONFIG if path is None else path)
         return cls(World.from_config(config), seed=seed, speed_factor=speed_factor, clock=clock, on_world=on_world)
 
@@ -102,17 +106,18 @@ class GeometryService(WorldChanges):
             req = fields.normalise(request)
             kind = req.get("kind")
             if not isinstance(kind, str) or kind not in KINDS:
-                raise QueryError(f"unknown request kind {kind!r} (known: {', '.join(KINDS)})")
+                raise QueryError(f"unknown request kind {excerpt(kind)} (known: {', '.join(KINDS)})")
             reply = getattr(self, f"_do_{kind}")(req)
         except (GeobdiError, ValueError, TypeError, KeyError) as exc:
             if not isinstance(exc, GeobdiError):
                 # Most of these are missing or mistyped request fields, but a bug raises them too:
                 # keep the traceback in the server log so one is never mistaken for a bad request.
-                log.warning("request %r answered as bad (%s)", request, type(exc).__name__, exc_info=True)
+                log.warning("request %s answered as bad (%s)", excerpt(request), type(exc).__name__, exc_info=True)
             msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
             if isinstance(exc, KeyError):
-                msg = f"missing field {msg!r}"
-            return {"ok": False, "error": str(msg), "facts": [], "plan": None, "reason": str(msg),
+                msg = f"missing field {excerpt(msg)}"
+            msg = cap(str(msg))  # whatever raised it, a reply never echoes unbounded input
+            return {"ok": False, "error": msg, "facts": [], "plan": None, "reason": msg,
                     "planning_ms": (time.perf_counter() - t0) * 1e3}
         reply.setdefault("facts", [])
         reply.setdefault("plan", None)
@@ -130,12 +135,29 @@ class GeometryService(WorldChanges):
         return int.from_bytes(hashlib.blake2b(text.encode(), digest_size=8).digest(), "little") % 2_147_483_000
 
     # ---- INT and act ------------------------------------------------------------------------------
-    def may_wait(self, request: dict[str, Any]) -> bool:
-        """Whether serving `request` now could wait for a motion or a world change (the Zenoh server
-        serves the others on its receiving thread, which saves a thread hand-off per query)."""
-        if request.get("kind") not in ("int", "facts", "world", "describe"):
-            return True
-        return any(lock.locked() for lock in self._arm_locks.values())
+    def lane(self, request: Any) -> str:
+        """Which queue a request waits in at the Zenoh server, so that no request stalls unrelated ones:
+        "quick" (describe, world, att/vol/near, and anything malformed: answered at once), "arm:<R>" (INT
+        and act of arm R, which take R's lock in turn anyway), "coll" (sampling, up to its time budget) and
+        "change" (world changes, which may wait for an arm to stop moving). Never raises."""
+        try:
+            req = fields.normalise(request)
+            kind = req.get("kind")
+            if kind in ("int", "act"):
+                pred = self.config.predicates.get(req.get("pred"))
+                args = req.get("args")
+                if pred is not None and isinstance(args, (list, tuple)) and pred.arm_index < len(args):
+                    arm = args[pred.arm_index]
+                    if isinstance(arm, str) and arm in self.world.arms:
+                        return f"arm:{arm}"
+                return "quick"  # it names no arm: an error reply, at once
+            if kind == "facts":
+                return "coll" if req.get("pred") == "coll" else "quick"
+            if kind in ("attach", "detach", "add_body", "move_body", "set_q"):
+                return "change"
+        except Exception:  # a malformed request is the service's to answer, quickly
+            pass
+        return "quick"
 
     def _task(self, req: dict, world: World | None = None):
         pred = req.get("pred")
@@ -157,15 +179,47 @@ class GeometryService(WorldChanges):
             reservations = list(self._reservations.values())
         task = self._task(req, snap)
         seed = self.request_seed("int", task.pred.name, task.args)
-        iface = self.interface.bound(snap, rng=np.random.default_rng(seed), seed=seed, reservations=reservations)
+        iface = self.interface.bound(snap, rng=np.random.default_rng(seed), seed=seed, reservations=reservations,
+                                     budget=self.budget())
         return iface.evaluate(task), snap, reservations
 
     def _do_int(self, req: dict) -> dict:
         with self.world.lock:
             task = self._task(req)  # validate before waiting on the arm
-        with self._arm_locks[task.arm]:
+        with self._holding(self._arm_locks[task.arm], f"waiting for {task.arm}"):
             result, _, _ = self._evaluate(req)
         return _int_reply(result)
+
+    # ---- budgets and shutdown (geometry_server.budget) ------------------------------------------------
+    def budget(self) -> Budget:
+        """A fresh time budget for one computation (limits.request_time_s), ended early by shutdown()."""
+        return Budget(self.config.limits.request_time_s, self._stop)
+
+    @contextmanager
+    def _holding(self, lock: threading.Lock, what: str) -> Iterator[None]:
+        """Hold `lock`; waiting for it ends with Cancelled when the service shuts down."""
+        while not lock.acquire(timeout=0.1):
+            if self._stop.is_set():
+                raise Cancelled(what)
+        try:
+            yield
+        finally:
+            lock.release()
+
+    def shutdown(self) -> None:
+        """Give up every request in progress: computations end at their next budget check (within ~50 ms),
+        waits at once, motions at their next tick (the arm stays where it is)."""
+        self._stop.set()
+        with self.world.lock:
+            self._changed.notify_all()
+
+    @property
+    def stopping(self) -> bool:
+        return self._stop.is_set()
+
+    def _fine_rad(self) -> float:
+        """The resolution plans are verified at (and their reservations sampled at, with motion.dense_steps)."""
+        return self.interface.options.resolution_rad / self.interface.options.verify_factor
 
     def _target_bodies(self, task) -> frozenset[str]:
         t = task.target
@@ -184,26 +238,36 @@ class GeometryService(WorldChanges):
         before, now = self._target_pose(snap, task), self._target_pose(w, task)
         if (before is None) != (now is None) or (before is not None and not np.allclose(before, now, atol=1e-9)):
             return False  # the target moved: the goals are stale
-        fine = self.interface.options.resolution_rad / self.interface.options.verify_factor
-        states = interpolate_path(result.path, fine)
+        fine = self._fine_rad()
         if w.layout_version != snap.layout_version:
-            valid = self.interface.bound(w, rng=np.random.default_rng(0), seed=0,
-                                         reservations=list(self._reservations.values())).validity(arm)
-            return all(valid(q) for q in states)
-        # Only arms following reserved motions moved since the snapshot; the plan avoids those reservations.
-        # Reservations made since then were not checked against this plan: check them now.
-        new = [sv for a, sv in self._reservations.items() if a != arm and all(sv is not o for o in seen)]
-        return not any(sv.hits_arm(w, arm, q) for sv in new for q in states)
+            iface = self.interface.bound(w, rng=np.random.default_rng(0), seed=0,
+                                         reservations=list(self._reservations.values()))
+            iface.clearance = dict(result.details.get("clearance_m", {}))  # what the plan was made to keep
+            check = iface.path_check(arm)
+            return path_valid(iface.validity(arm), result.path, fine) and (check is None or check(result.path))
+        # Only arms following reserved motions moved since the snapshot, and the plan avoids those
+        # reservations. Check what it has not seen: reservations made since, and an arm that is somewhere
+        # else than in the snapshot without a reservation the plan saw (it moved and stopped meanwhile).
+        unseen = [sv for a, sv in self._reservations.items() if a != arm and all(sv is not o for o in seen)]
+        for other in w.arms:
+            if other == arm or other in self._reservations:
+                continue
+            q = w.arm_q(other)
+            if not np.allclose(q, snap.arm_q(other), atol=1e-12) and \
+                    not any(o.arm == other and np.allclose(q, o.final_q, atol=1e-9) for o in seen):
+                return False
+        return not unseen or w.scene.path_clear(arm, result.path, unseen, dense_steps(w, arm, fine))
 
     def _do_act(self, req: dict) -> dict:
         """INT, then exec SOL and post(): one atomic step for the arm (paper §4). Replies after the motion."""
         with self.world.lock:
             task = self._task(req)
-        wait_s = fields.number(req, "wait_s", WAIT_TIMEOUT_S, minimum=0.0)
+        wait_s = fields.number(req, "wait_s", WAIT_TIMEOUT_S, minimum=0.0, maximum=self.config.limits.max_wait_s,
+                               bound="limits.max_wait_s")
         wait = fields.flag(req, "wait", True)
         arm = task.arm
         waited = 0.0
-        with self._arm_locks[arm]:
+        with self._holding(self._arm_locks[arm], f"waiting for {arm}"):
             with self.world.lock:
                 # From here on, world changes to the target wait for this act (see _change).
                 self._targets[arm] = self._target_bodies(task)
@@ -214,7 +278,8 @@ class GeometryService(WorldChanges):
                     if result.ok:
                         assert result.trajectory is not None
                         # Depends only on the arm and what it carries, which cannot change while we hold its lock.
-                        sv = SweptVolume(snap, arm, result.trajectory, self.config.motion.swept_margin_m)
+                        sv = SweptVolume(snap, arm, result.trajectory, self.config.motion.swept_margin_m,
+                                         dense_steps(snap, arm, self._fine_rad()))
                         with self.world.lock:
                             if self._still_valid(task, result, snap, seen):
                                 self._reservations[arm] = sv
@@ -232,17 +297,25 @@ class GeometryService(WorldChanges):
                     t_wait = time.monotonic()
                     with self.world.lock:
                         while any(o in self._reservations for o in moving) and time.monotonic() < deadline:
+                            if self._stop.is_set():
+                                raise Cancelled(f"waiting for {', '.join(moving)} to stop moving")
                             self._changed.wait(timeout=0.5)
                     waited += time.monotonic() - t_wait
+                record = None
                 try:
                     record = run_motion(self.world, arm, result.trajectory, clock=self.clock,
                                         speed_factor=self.speed_factor, publish_hz=self.config.motion.publish_hz,
-                                        on_world=self.on_world, epoch_s=self._epoch_s)
+                                        on_world=self.on_world, epoch_s=self._epoch_s, stop=self._stop)
                 finally:
                     with self.world.lock:
-                        self.world.set_arm_q(arm, result.trajectory.waypoints[-1], in_reservation=True)
+                        if record is not None and not record.stopped:
+                            self.world.set_arm_q(arm, result.trajectory.waypoints[-1], in_reservation=True)
+                        else:  # cut short: the arm rests where the motion left it, inside the reservation
+                            self._at[arm] = None
                         del self._reservations[arm]
                         self._changed.notify_all()
+                if record.stopped:
+                    raise Cancelled(f"{arm}'s motion, stopped {record.duration_s:.2f} s into it")
                 with self.world.lock:
                     post, note = self._post(task, target_pose)
                     self.motions += 1
@@ -286,12 +359,12 @@ class GeometryService(WorldChanges):
         pred = req.get("pred")
         args = fields.args_of(req)
         if not isinstance(pred, str) or pred not in FACT_PREDICATES:
-            raise QueryError(f"unknown fact predicate {pred!r} (known: att/0..2, vol/1, coll/2, near/0..2)")
+            raise QueryError(f"unknown fact predicate {excerpt(pred)} (known: att/0..2, vol/1, coll/2, near/0..2)")
         with self.world.lock:
             w = self.world
             for a in args:
                 if a not in w.symbols():
-                    raise QueryError(f"unknown object {a!r} (known: {', '.join(w.symbols())})")
+                    raise QueryError(f"unknown object {excerpt(a)} (known: {listing(w.symbols())})")
             if pred == "att":
                 if len(args) > 2:
                     raise QueryError(f"att takes 0, 1 or 2 arguments, got {len(args)}")
@@ -314,8 +387,8 @@ class GeometryService(WorldChanges):
                     return {"ok": holds, "facts": [literal("near", *args, negated=not holds)]}
                 return {"ok": True, "facts": [literal("near", a, b) for a, b in pairs]}
             if len(args) != 2 or args[0] == args[1]:
-                raise QueryError(f"coll takes 2 different objects, got {args}")
-            samples = fields.count(req, "samples", None)
+                raise QueryError(f"coll takes 2 different objects, got {excerpt(args)}")
+            samples = fields.count(req, "samples", None, maximum=self.config.limits.max_samples, bound="limits.max_samples")
             rng = np.random.default_rng(self.request_seed("facts", "coll", args))
             ans = ab.coll(w, args[0], args[1], rng, samples=0)  # the proofs are cheap: no snapshot needed
             if ans.status is ab.CollStatus.UNKNOWN and samples != 0:
@@ -323,7 +396,8 @@ class GeometryService(WorldChanges):
             else:
                 snap = None
         if snap is not None:
-            ans = ab.coll(snap, args[0], args[1], np.random.default_rng(self.request_seed("facts", "coll", args)), samples=samples)
+            ans = ab.coll(snap, args[0], args[1], np.random.default_rng(self.request_seed("facts", "coll", args)),
+                          samples=samples, budget=self.budget())
         return {"ok": ans.status is ab.CollStatus.TRUE, "facts": ans.facts(), "status": str(ans.status),
                 "witness": ans.witness, "touching": list(ans.touching) if ans.touching else None,
                 "proof": ans.proof, "samples": ans.samples,
