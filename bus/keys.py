@@ -6,11 +6,15 @@
     cell/<c>/geometry/int              the INT queryable (GeometryRequest -> GeometryReply)
     cell/<c>/geometry/world            arm joint states and body poses (WorldState)
     cell/<c>/geometry/audit            every served query with its reply (GeometryAudit)
+    cell/<c>/geometry/state            the active server's whole world, at every change (GeometryState);
+                                       the active server also answers queries there with the latest one
     cell/<c>/rfid/<reader>             tag events (RfidEvent)
     cell/<c>/orders                    production orders (Order)
     cell/<c>/transfer/<what>           the transfer system
     cell/<c>/probe/<name>              test and benchmark traffic (Probe)
     cell/<c>/@alive/<role>/<name>      presence (liveliness tokens; `**` does not match `@` segments)
+    cell/<c>/@alive/geometry/server/<zid>   a geometry server's claim to be the cell's one server
+                                       (geometry_server.election; 6 segments, so not a presence name)
 """
 
 from __future__ import annotations
@@ -60,6 +64,21 @@ def geometry_world(cell: str) -> str:
 def geometry_audit(cell: str) -> str:
     """Every query the geometry server served, with its reply."""
     return f"{root(cell)}/geometry/audit"
+
+
+def geometry_state(cell: str) -> str:
+    """The active geometry server's whole world state (for a standby)."""
+    return f"{root(cell)}/geometry/state"
+
+
+def geometry_claim(cell: str, zid: str) -> str:
+    """The liveliness token by which the process with zenoh id `zid` claims to be the cell's geometry server."""
+    return f"{alive(cell, 'geometry', 'server')}/{zid}"
+
+
+def geometry_claims(cell: str) -> str:
+    """Every geometry server claim of the cell."""
+    return f"{alive(cell, 'geometry', 'server')}/*"
 
 
 def rfid(cell: str, reader: str) -> str:

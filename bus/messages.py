@@ -73,6 +73,8 @@ class GeometryRequest:
     args: tuple[str, ...] = ()
     requester: str = ""
     params: dict[str, Any] = field(default_factory=dict)
+    request_id: str = ""       # unique per request (GeometryClient fills `<requester>-<uuid4 hex>`); a repeat
+                               # of a world-changing request with the same id gets the first reply again
 
 
 @message("GeometryReply", 1)
@@ -108,6 +110,27 @@ class WorldState:
     sim_time_ns: int
     joints: dict[str, list[float]] = field(default_factory=dict)     # arm -> 6 joint angles, rad
     bodies: dict[str, list[float]] = field(default_factory=dict)     # body -> x y z qx qy qz qw
+
+
+@message("GeometryState", 1)
+@dataclass(frozen=True, slots=True)
+class GeometryState:
+    """The active geometry server's whole world, published at every world change so a standby can take over.
+
+    `bodies` holds every movable body (added ones too): shape, class, symbol, type, EPC, volume, parent and
+    its pose in the parent's frame (16 numbers, a row-major 4x4; the world frame when parent is nil).
+    `replies` are the latest world-changing requests served: {"id", "kind", "fingerprint", "done_ns", "reply"}.
+    """
+
+    server: str                                                      # the publisher's presence name
+    zid: str                                                         # its zenoh id (hex)
+    seq: int                                                         # 1, 2, ... per change; a standby continues it
+    joints: dict[str, list[float]] = field(default_factory=dict)     # arm -> 6 joint angles, rad
+    bodies: dict[str, dict[str, Any]] = field(default_factory=dict)  # movable body -> its placement (see above)
+    at: dict[str, Any] = field(default_factory=dict)                 # arm -> the named place it is at, or nil
+    motions: int = 0                                                 # acts executed so far
+    replies: list[dict[str, Any]] = field(default_factory=list)      # recent request ids and their replies
+    router: bool = False                                             # the publisher is also the cell's router
 
 
 @message("Probe", 1)

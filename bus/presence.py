@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 import zenoh
 
@@ -31,9 +31,10 @@ def alive(session: zenoh.Session, cell: str, timeout_s: float = 1.0) -> list[tup
 class PresenceWatch:
     """A live set of the cell's (role, name) pairs, kept by a liveliness subscriber with history."""
 
-    def __init__(self, session: zenoh.Session, cell: str) -> None:
+    def __init__(self, session: zenoh.Session, cell: str, on_change: Callable[[], None] | None = None) -> None:
         self._session = session
         self._cell = cell
+        self._on_change = on_change  # called after every change, on zenoh's thread: keep it short (set an event)
         self._present: set[tuple[str, str]] = set()
         self._cond = threading.Condition()
         self._sub: zenoh.Subscriber | None = None
@@ -54,6 +55,8 @@ class PresenceWatch:
             else:
                 self._present.discard(parsed)
             self._cond.notify_all()
+        if self._on_change is not None:
+            self._on_change()
 
     def present(self) -> list[tuple[str, str]]:
         """The (role, name) pairs alive now, sorted."""

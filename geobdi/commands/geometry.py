@@ -1,8 +1,13 @@
-"""Run the geometry server: INT queries, act (plan + execute), facts and world changes on `cell/<c>/geometry/int`."""
+"""Run the geometry server: INT queries, act (plan + execute), facts and world changes on `cell/<c>/geometry/int`.
+
+One server per cell: a second one refuses to start (exit 2, naming the running one) unless it is a
+--standby, which follows the running server's published world and takes over when it stops.
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import signal
 import sys
 import threading
@@ -20,12 +25,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed-factor", type=float, default=1.0,
                         help="simulated motions run this many times faster than real time")
     parser.add_argument("--workers", type=int, default=4, help="requests served at once")
+    parser.add_argument("--standby", action="store_true",
+                        help="stand by for the running server: follow its world state and take over, with that "
+                             "state, when it stops (without this flag a second server in a cell refuses to start)")
     parser.epilog = "example: geobdi geometry --config configs/cell.toml  (then: geobdi query canMov k1 curr gr1)"
 
 
 def run(args: argparse.Namespace) -> int:
-    """Load the cell, serve until SIGINT/SIGTERM."""
+    """Load the cell, serve until SIGINT/SIGTERM (as a standby: wait to take over first)."""
     from bus.session import Bus, open_session_or_router
+    from geometry_server import state as world_state
+    from geometry_server.election import ServerRunning, claim, zid_of
+    from geometry_server.handover import StatePublisher, Standby
+    from geometry_server.idempotency import IdempotentService, ReplyCache
     from geometry_server.server import GeometryServer
     from geometry_server.service import GeometryService
 
@@ -39,20 +51,65 @@ def run(args: argparse.Namespace) -> int:
     service = GeometryService.from_config(args.config, seed=args.seed, speed_factor=args.speed_factor,
                                           on_world=on_world)
     stop = threading.Event()
+    standby_box: list[Standby] = []
+
+    def on_signal(*_) -> None:
+        stop.set()
+        if standby_box:
+            standby_box[0].stop()
+
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, on_signal)
     session, embedded = open_session_or_router(options)
     if embedded:
         print("geobdi geometry: no router found, so this process is the router (clients connect as usual)",
               file=sys.stderr, flush=True)
     with session:
-        bus = Bus(session, options.cell)
-        server = GeometryServer(bus, service, workers=args.workers)
-        server_box.append(server)
-        server.setup()
-        print(f"geobdi geometry: serving cell {options.cell} from {args.config}", file=sys.stderr, flush=True)
-        stop.wait()
-        server.shutdown()
-        bus.close()
+        zid = zid_of(session)
+        loaded = None
+        if args.standby:
+            standby = Standby(session, options.cell, zid).setup()
+            standby_box.append(standby)
+            print(f"geobdi geometry: standby in cell {options.cell} (zenoh id {zid}): waiting for the running "
+                  f"server's state", file=sys.stderr, flush=True)
+            try:
+                while True:
+                    loaded = standby.run()
+                    if loaded is None:
+                        return 0
+                    try:
+                        server_claim = claim(session, options.cell, standby_hint=False)
+                        break
+                    except ServerRunning as exc:  # another standby won: follow it
+                        print(f"geobdi geometry: standby: {exc}; standing by", file=sys.stderr, flush=True)
+                        standby.wait_for_server(60.0)
+                # The latest state may be newer than the one that ended the wait.
+                loaded = standby.latest() or loaded
+            finally:
+                standby.shutdown()
+            world_state.restore(service, dataclasses.asdict(loaded))
+        else:
+            server_claim = claim(session, options.cell)
+        try:
+            cache = ReplyCache()
+            if loaded is not None:
+                kept = cache.load(list(loaded.replies))
+                print(f"geobdi geometry: took over from {loaded.zid} with its world (state {loaded.seq}, "
+                      f"{kept} recent replies)", file=sys.stderr, flush=True)
+            bus = Bus(session, options.cell)
+            publisher = StatePublisher(bus, service, cache, zid=zid, seq=loaded.seq if loaded else 0, router=embedded)
+            server = GeometryServer(bus, IdempotentService(service, cache, on_change=publisher.publish),
+                                    workers=args.workers)
+            server_box.append(server)
+            publisher.setup()
+            server.setup()
+            print(f"geobdi geometry: serving cell {options.cell} from {args.config} (zenoh id {zid})",
+                  file=sys.stderr, flush=True)
+            stop.wait()
+            server.shutdown()
+            publisher.shutdown()
+            bus.close()
+        finally:
+            server_claim.release()
     print(f"geobdi geometry: served {server.served} requests ({server.bad} undecodable)", file=sys.stderr)
     return 0
