@@ -16,6 +16,13 @@ smaller id, say A, then B declared before A and queried before A declared, so B 
 and serves, while A waits in step 3 for B's claim to go, which never happens while B serves: A sees B's
 presence and withdraws. A waits only on larger ids, so waits never form a cycle. A claimant that neither
 serves nor withdraws (a frozen process) makes the others give up after `timeout_s` with an error naming it.
+
+The argument needs the router to answer the liveliness queries, in order with the claim's declaration.
+A Zenoh session that has a liveliness subscriber answers liveliness queries from its own view of the
+tokens, which lags (measured: two racers both blind to each other 5 times in 40), so the claim and its
+queries go through a session of their own, in client mode, with no subscriber (0 in 300); wake-ups
+in step 3 come from a subscriber on the process's main session, and every decision is re-checked by
+a query (also every RECHECK_S, in case a wake-up was missed: only while a claim is contested).
 """
 
 from __future__ import annotations
@@ -23,16 +30,20 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from dataclasses import replace
 
 import zenoh
 
 from bus import keys
+from bus.config import BusOptions
+from bus.session import open_session
 from geobdi.errors import GeobdiError
 
 log = logging.getLogger(__name__)
 
 CLAIM_TIMEOUT_S = 30.0   # the longest step 3 waits for the larger claimants to serve or withdraw
 QUERY_TIMEOUT_S = 2.0    # a liveliness query (answered by the router from its table, in ms)
+RECHECK_S = 1.0          # step 3 asks again at least this often, in case a wake-up was missed
 
 
 class ServerRunning(GeobdiError):
@@ -60,20 +71,22 @@ class ClaimStuck(GeobdiError):
 
 
 class Claim:
-    """This process's claim to be the cell's geometry server; `release()` withdraws it."""
+    """This process's claim to be the cell's geometry server (its own session); `release()` withdraws it."""
 
-    def __init__(self, token: zenoh.LivelinessToken, zid: str) -> None:
-        self._token: zenoh.LivelinessToken | None = token
+    def __init__(self, session: zenoh.Session, token: zenoh.LivelinessToken, zid: str) -> None:
+        self._session: zenoh.Session | None = session
+        self._token = token
         self.zid = zid
 
     def release(self) -> None:
         """Withdraw the claim (the process stops serving)."""
-        if self._token is not None:
+        if self._session is not None:
             try:
                 self._token.undeclare()
+                self._session.close()
             except zenoh.ZError:
-                pass  # the session is closed already: the claim went with it
-            self._token = None
+                pass  # closed already: the claim went with it
+            self._session = None
 
 
 def zid_of(session: zenoh.Session) -> str:
@@ -81,34 +94,26 @@ def zid_of(session: zenoh.Session) -> str:
     return str(session.info.zid())
 
 
-def claim(session: zenoh.Session, cell: str, *, timeout_s: float = CLAIM_TIMEOUT_S,
+def claim(options: BusOptions, watch: zenoh.Session, cell: str, *, timeout_s: float = CLAIM_TIMEOUT_S,
           standby_hint: bool = True) -> Claim:
-    """Claim the cell's geometry server role (steps 1-3 above); raise ServerRunning when another one has it."""
-    me = zid_of(session)
+    """Claim the cell's geometry server role (steps 1-3 above) for the process whose main session is `watch`
+    (its zenoh id names the claim); raise ServerRunning when another one has it.
+
+    The claim lives in a session of its own opened from `options` (see the module docstring)."""
+    me = zid_of(watch)
     server_key = keys.alive(cell, "geometry", "server")
-    cond = threading.Condition()
-    gone: set[str] = set()
-    server_seen = [False]
-
-    def on_sample(sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        with cond:
-            if key == server_key:
-                server_seen[0] = sample.kind == zenoh.SampleKind.PUT
-            elif sample.kind == zenoh.SampleKind.DELETE:
-                gone.add(key.rsplit("/", 1)[1])
-            cond.notify_all()
-
-    # Declared before the first query, so nothing that happens after the query is missed; `server/**`
-    # matches the presence `server` itself and every claim `server/<zid>`.
-    sub = session.liveliness().declare_subscriber(f"{server_key}/**", on_sample)
+    wake = threading.Event()
+    # Declared before the first query, so no change after it goes unnoticed; `server/**` matches the
+    # presence `server` itself and every claim `server/<zid>`.
+    sub = watch.liveliness().declare_subscriber(f"{server_key}/**", lambda _sample: wake.set())
+    own = open_session(replace(options, mode="client", listen=()))
     token: zenoh.LivelinessToken | None = None
     try:
-        present, claims = _ask(session, cell)
+        present, claims = _ask(own, cell)
         if present:
             raise ServerRunning(cell, sorted(claims), standby_hint=standby_hint)
-        token = session.liveliness().declare_token(keys.geometry_claim(cell, me))
-        present, claims = _ask(session, cell)
+        token = own.liveliness().declare_token(keys.geometry_claim(cell, me))
+        present, claims = _ask(own, cell)
         others = claims - {me}
         if present:
             raise ServerRunning(cell, sorted(others), standby_hint=standby_hint)
@@ -119,21 +124,25 @@ def claim(session: zenoh.Session, cell: str, *, timeout_s: float = CLAIM_TIMEOUT
         if larger:
             log.info("geometry server claims of larger zenoh ids %s: waiting for them to withdraw", sorted(larger))
         deadline = time.monotonic() + timeout_s
-        with cond:
-            while not larger <= gone:
-                if server_seen[0]:
-                    raise ServerRunning(cell, sorted(larger - gone), standby_hint=standby_hint)
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    raise ClaimStuck(cell, sorted(larger - gone), timeout_s)
-                cond.wait(left)
+        while larger:
+            wake.wait(max(0.0, min(RECHECK_S, deadline - time.monotonic())))
+            wake.clear()
+            present, claims = _ask(own, cell)
+            if present:
+                raise ServerRunning(cell, sorted(larger & claims) or sorted(claims - {me}), standby_hint=standby_hint)
+            larger &= claims
+            if larger and time.monotonic() >= deadline:
+                raise ClaimStuck(cell, sorted(larger), timeout_s)
         log.info("claimed the geometry server of cell %s (zenoh id %s)", cell, me)
-        result = Claim(token, me)
+        result = Claim(own, token, me)
         token = None
         return result
-    finally:
+    except BaseException:
         if token is not None:
             token.undeclare()
+        own.close()
+        raise
+    finally:
         sub.undeclare()
 
 

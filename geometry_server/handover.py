@@ -160,9 +160,13 @@ class Standby:
         self._follower = StateFollower(session, cell, on_state=self._wake.set)
         self._watch = PresenceWatch(session, cell, on_change=self._wake.set)
         self._token: zenoh.LivelinessToken | None = None
+        self._server_at_start = False
 
     def setup(self) -> Standby:
         """Start following the state and the presence."""
+        # Asked before the watch exists: a session with a liveliness subscriber answers liveliness
+        # queries from its own, lagging view (see geometry_server.election).
+        self._server_at_start = SERVER in alive(self._session, self._cell)
         self._watch.setup()
         self._follower.setup()
         return self
@@ -177,7 +181,7 @@ class Standby:
 
         The standby presence is declared once a state is here (a readiness signal for whoever started it)."""
         key = keys.geometry_state(self._cell)
-        if SERVER in alive(self._session, self._cell):
+        if self._server_at_start:
             # The watch's history comes in on its own time: wait until it shows the server, or
             # "gone" below would be read from a watch that has not caught up yet.
             try:

@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
                     if loaded is None:
                         return 0
                     try:
-                        server_claim = claim(session, options.cell, standby_hint=False)
+                        server_claim = claim(options, session, options.cell, standby_hint=False)
                         break
                     except ServerRunning as exc:  # another standby won: follow it
                         print(f"geobdi geometry: standby: {exc}; standing by", file=sys.stderr, flush=True)
@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
                 standby.shutdown()
             world_state.restore(service, dataclasses.asdict(loaded))
         else:
-            server_claim = claim(session, options.cell)
+            server_claim = claim(options, session, options.cell)
         try:
             cache = ReplyCache()
             if loaded is not None:

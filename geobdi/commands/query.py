@@ -27,6 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="extra request parameter (VALUE parsed as JSON when it can be)")
     parser.add_argument("--json", action="store_true", help="print the reply as one JSON object")
     parser.add_argument("--timeout", type=float, default=None, metavar="S", help="how long to wait for the reply")
+    parser.add_argument("--request-id", default="", metavar="ID",
+                        help="the request's id (default: a fresh one); the server runs a world-changing request "
+                             "once per id and answers a repeat with its first reply")
     parser.epilog = ("examples: geobdi query canMov k1 curr gr1 --json    "
                      "geobdi query canMovGr k1 gr5 curr pc --act    geobdi query coll k1 k2")
 
@@ -64,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     with open_session(options) as session:
         bus = Bus(session, options.cell)
         reply = GeometryClient(bus, requester="cli").ask(
-            GeometryRequest(kind, pred, tuple(args.args), "cli", params), args.timeout)
+            GeometryRequest(kind, pred, tuple(args.args), "cli", params, request_id=args.request_id), args.timeout)
         bus.close()
     if args.json:
         doc = {"ok": reply.ok, "facts": list(reply.facts), "plan": reply.plan, "reason": reply.reason,
@@ -84,7 +87,21 @@ def run(args: argparse.Namespace) -> int:
                 print(f"  plan: {len(reply.plan.get('waypoints', []))} waypoints, "
                       f"{(reply.plan.get('times') or [0])[-1]:.2f} s")
             print(f"  planning: {reply.planning_ms:.1f} ms")
+            for line in _what_happened(reply):
+                print(f"  note: {line}")
     if reply.error:
         print(f"geobdi query: {reply.error}", file=sys.stderr)
         return 2
     return 0 if reply.ok else 1
+
+
+def _what_happened(reply) -> list[str]:
+    """Lines saying that the reply was lost and asked for again, and whether the server had already done it."""
+    out = []
+    retries = reply.extra.get("retries", 0)
+    if retries:
+        out.append(f"the reply was lost {retries} time(s) (a server or router restart); asked again with the same "
+                   f"request id")
+    if reply.extra.get("replayed"):
+        out.append("the server had already served this request id: this is its first reply, nothing ran again")
+    return out
