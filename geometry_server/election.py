@@ -20,9 +20,13 @@ serves nor withdraws (a frozen process) makes the others give up after `timeout_
 The argument needs the router to answer the liveliness queries, in order with the claim's declaration.
 A Zenoh session that has a liveliness subscriber answers liveliness queries from its own view of the
 tokens, which lags (measured: two racers both blind to each other 5 times in 40), so the claim and its
-queries go through a session of their own, in client mode, with no subscriber (0 in 300); wake-ups
-in step 3 come from a subscriber on the process's main session, and every decision is re-checked by
-a query (also every RECHECK_S, in case a wake-up was missed: only while a claim is contested).
+queries go through a session of their own (open_claim_session: client mode, no liveliness subscriber;
+0 in 300); wake-ups in step 3 come from a subscriber on the process's main session, and every decision
+is re-checked by a query (also every RECHECK_S, in case a wake-up was missed: only while contested).
+
+A standby taking over also waits, as in step 3, for the claim of the server it stood by for (`wait_for`)
+to go: a server that stops releases its claim only after its last requests are done and their states
+published on the same session, so the standby has the last state when the claim goes.
 """
 
 from __future__ import annotations
@@ -71,22 +75,26 @@ class ClaimStuck(GeobdiError):
 
 
 class Claim:
-    """This process's claim to be the cell's geometry server (its own session); `release()` withdraws it."""
+    """This process's claim to be the cell's geometry server; `release()` withdraws it."""
 
-    def __init__(self, session: zenoh.Session, token: zenoh.LivelinessToken, zid: str) -> None:
-        self._session: zenoh.Session | None = session
-        self._token = token
+    def __init__(self, token: zenoh.LivelinessToken, zid: str) -> None:
+        self._token: zenoh.LivelinessToken | None = token
         self.zid = zid
 
     def release(self) -> None:
         """Withdraw the claim (the process stops serving)."""
-        if self._session is not None:
+        if self._token is not None:
             try:
                 self._token.undeclare()
-                self._session.close()
             except zenoh.ZError:
-                pass  # closed already: the claim went with it
-            self._session = None
+                pass  # the session is closed already: the claim went with it
+            self._token = None
+
+
+def open_claim_session(options: BusOptions) -> zenoh.Session:
+    """The session for claims (and the state stream): client mode, through the router; declare no liveliness
+    subscriber on it (see the module docstring)."""
+    return open_session(replace(options, mode="client", listen=()))
 
 
 def zid_of(session: zenoh.Session) -> str:
@@ -94,19 +102,17 @@ def zid_of(session: zenoh.Session) -> str:
     return str(session.info.zid())
 
 
-def claim(options: BusOptions, watch: zenoh.Session, cell: str, *, timeout_s: float = CLAIM_TIMEOUT_S,
-          standby_hint: bool = True) -> Claim:
-    """Claim the cell's geometry server role (steps 1-3 above) for the process whose main session is `watch`
-    (its zenoh id names the claim); raise ServerRunning when another one has it.
-
-    The claim lives in a session of its own opened from `options` (see the module docstring)."""
+def claim(own: zenoh.Session, watch: zenoh.Session, cell: str, *, wait_for: str | None = None,
+          timeout_s: float = CLAIM_TIMEOUT_S, standby_hint: bool = True) -> Claim:
+    """Claim the cell's geometry server role (steps 1-3 above) on `own` (from open_claim_session) for the process
+    whose main session is `watch` (its zenoh id names the claim); raise ServerRunning when another one has it.
+    `wait_for`: the zenoh id of a stopping server whose claim must go first (a standby taking over)."""
     me = zid_of(watch)
     server_key = keys.alive(cell, "geometry", "server")
     wake = threading.Event()
     # Declared before the first query, so no change after it goes unnoticed; `server/**` matches the
     # presence `server` itself and every claim `server/<zid>`.
     sub = watch.liveliness().declare_subscriber(f"{server_key}/**", lambda _sample: wake.set())
-    own = open_session(replace(options, mode="client", listen=()))
     token: zenoh.LivelinessToken | None = None
     try:
         present, claims = _ask(own, cell)
@@ -117,12 +123,12 @@ def claim(options: BusOptions, watch: zenoh.Session, cell: str, *, timeout_s: fl
         others = claims - {me}
         if present:
             raise ServerRunning(cell, sorted(others), standby_hint=standby_hint)
-        smaller = sorted(z for z in others if _order(z) < _order(me))
+        smaller = sorted(z for z in others if _order(z) < _order(me) and z != wait_for)
         if smaller:
             raise ServerRunning(cell, smaller, starting=True, standby_hint=standby_hint)
-        larger = {z for z in others if _order(z) > _order(me)}
+        larger = {z for z in others if _order(z) > _order(me) or z == wait_for}
         if larger:
-            log.info("geometry server claims of larger zenoh ids %s: waiting for them to withdraw", sorted(larger))
+            log.info("geometry server claims %s: waiting for them to go", sorted(larger))
         deadline = time.monotonic() + timeout_s
         while larger:
             wake.wait(max(0.0, min(RECHECK_S, deadline - time.monotonic())))
@@ -134,15 +140,12 @@ def claim(options: BusOptions, watch: zenoh.Session, cell: str, *, timeout_s: fl
             if larger and time.monotonic() >= deadline:
                 raise ClaimStuck(cell, sorted(larger), timeout_s)
         log.info("claimed the geometry server of cell %s (zenoh id %s)", cell, me)
-        result = Claim(own, token, me)
+        result = Claim(token, me)
         token = None
         return result
-    except BaseException:
+    finally:
         if token is not None:
             token.undeclare()
-        own.close()
-        raise
-    finally:
         sub.undeclare()
 
 

@@ -2,10 +2,12 @@
 
 The active server publishes a GeometryState on `cell/<c>/geometry/state` (BLOCK: a standby must not miss
 one) when it starts and after every world-changing request, before that request's reply goes out, and
-answers queries there with the latest one (so a standby started later has it at once). A standby
+answers queries there with the latest one (so a standby started later has it at once). Both ends use
+their claim session (geometry_server.election) for it, so states and claims travel in one order. A standby
 (`geobdi geometry --standby`) keeps the latest state, declares presence `geometry-standby/<zid>` once it
 has one, and when the server's presence `geometry/server` goes it claims the role (geometry_server.election;
-several standbys: one wins, the others go on standing by), loads the state and only then serves.
+several standbys: one wins, the others go on standing by), waiting for the old server's claim to go
+(a server that stops finishes its requests in progress first), loads the state and only then serves.
 A motion in flight when the active server died is lost with it: the standby's world is the one after
 the last completed change, and a retry of that act plans again from there.
 """
@@ -151,13 +153,16 @@ class StateFollower:
 class Standby:
     """Waits, following the active server's state, until it is gone; `run()` returns the state to load."""
 
-    def __init__(self, session: zenoh.Session, cell: str, zid: str) -> None:
+    def __init__(self, session: zenoh.Session, state_session: zenoh.Session, cell: str, zid: str) -> None:
+        """`state_session`: the claim session (geometry_server.election.open_claim_session). The states come in on
+        it, in order with the claim tokens' changes, so the last state of a stopping server is here before
+        its claim is seen to go."""
         self._session = session
         self._cell = cell
         self._zid = zid
         self._wake = threading.Event()
         self._stop = threading.Event()
-        self._follower = StateFollower(session, cell, on_state=self._wake.set)
+        self._follower = StateFollower(state_session, cell, on_state=self._wake.set)
         self._watch = PresenceWatch(session, cell, on_change=self._wake.set)
         self._token: zenoh.LivelinessToken | None = None
         self._server_at_start = False

@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     """Load the cell, serve until SIGINT/SIGTERM (as a standby: wait to take over first)."""
     from bus.session import Bus, open_session_or_router
     from geometry_server import state as world_state
-    from geometry_server.election import ServerRunning, claim, zid_of
+    from geometry_server.election import ServerRunning, claim, open_claim_session, zid_of
     from geometry_server.handover import StatePublisher, Standby
     from geometry_server.idempotency import IdempotentService, ReplyCache
     from geometry_server.server import GeometryServer
@@ -64,11 +64,11 @@ def run(args: argparse.Namespace) -> int:
     if embedded:
         print("geobdi geometry: no router found, so this process is the router (clients connect as usual)",
               file=sys.stderr, flush=True)
-    with session:
+    with session, open_claim_session(options) as own:
         zid = zid_of(session)
         loaded = None
         if args.standby:
-            standby = Standby(session, options.cell, zid).setup()
+            standby = Standby(session, own, options.cell, zid).setup()
             standby_box.append(standby)
             print(f"geobdi geometry: standby in cell {options.cell} (zenoh id {zid}): waiting for the running "
                   f"server's state", file=sys.stderr, flush=True)
@@ -78,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
                     if loaded is None:
                         return 0
                     try:
-                        server_claim = claim(options, session, options.cell, standby_hint=False)
+                        server_claim = claim(own, session, options.cell, wait_for=loaded.zid, standby_hint=False)
                         break
                     except ServerRunning as exc:  # another standby won: follow it
                         print(f"geobdi geometry: standby: {exc}; standing by", file=sys.stderr, flush=True)
@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
                 standby.shutdown()
             world_state.restore(service, dataclasses.asdict(loaded))
         else:
-            server_claim = claim(options, session, options.cell)
+            server_claim = claim(own, session, options.cell)
         try:
             cache = ReplyCache()
             if loaded is not None:
@@ -97,7 +97,10 @@ def run(args: argparse.Namespace) -> int:
                 print(f"geobdi geometry: took over from {loaded.zid} with its world (state {loaded.seq}, "
                       f"{kept} recent replies)", file=sys.stderr, flush=True)
             bus = Bus(session, options.cell)
-            publisher = StatePublisher(bus, service, cache, zid=zid, seq=loaded.seq if loaded else 0, router=embedded)
+            # The states go out on the claim session: in order with the claim (see geometry_server.handover).
+            state_bus = Bus(own, options.cell)
+            publisher = StatePublisher(state_bus, service, cache, zid=zid, seq=loaded.seq if loaded else 0,
+                                       router=embedded)
             server = GeometryServer(bus, IdempotentService(service, cache, on_change=publisher.publish),
                                     workers=args.workers)
             server_box.append(server)
@@ -106,9 +109,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"geobdi geometry: serving cell {options.cell} from {args.config} (zenoh id {zid})",
                   file=sys.stderr, flush=True)
             stop.wait()
-            server.shutdown()
+            server.shutdown()  # waits for the requests in progress: their states are published
             publisher.shutdown()
             bus.close()
+            state_bus.close()
         finally:
             server_claim.release()
     print(f"geobdi geometry: served {server.served} requests ({server.bad} undecodable)", file=sys.stderr)

@@ -11,7 +11,7 @@ from bus import keys
 from bus.config import BusOptions
 from bus.presence import declare_presence
 from bus.session import open_session
-from geometry_server.election import ClaimStuck, ServerRunning, claim, zid_of
+from geometry_server.election import ClaimStuck, ServerRunning, claim, open_claim_session, zid_of
 
 
 def _session(router):
@@ -22,9 +22,15 @@ def _options(router) -> BusOptions:
     return BusOptions(cell="elect", connect=(router.endpoint,))
 
 
+def _claim_session(router):
+    """The session a server makes its claims on (one for its whole life)."""
+    return open_claim_session(_options(router))
+
+
 def test_racers_end_with_exactly_one_server(router) -> None:
     """Two processes' sessions claim at the same instant, twenty times over: one serves, the other backs off."""
-    with _session(router) as a, _session(router) as b:
+    with _session(router) as a, _session(router) as b, _claim_session(router) as a_own, _claim_session(router) as b_own:
+        own = {"a": a_own, "b": b_own}
         for round_ in range(20):
             cell = f"race{round_}"
             barrier = threading.Barrier(2)
@@ -33,7 +39,7 @@ def test_racers_end_with_exactly_one_server(router) -> None:
             def contend(name: str, session) -> None:
                 barrier.wait()
                 try:
-                    c = claim(_options(router), session, cell, timeout_s=10)
+                    c = claim(own[name], session, cell, timeout_s=10)
                     # What the server does once it won: declare its presence (the losers wait for it).
                     outcome[name] = (c, declare_presence(session, cell, "geometry", "server"))
                 except ServerRunning as exc:
@@ -55,11 +61,12 @@ def test_racers_end_with_exactly_one_server(router) -> None:
 
 
 def test_a_claim_with_a_smaller_id_wins_and_a_larger_one_is_waited_for(router) -> None:
-    with _session(router) as me, _session(router) as other:
+    with _session(router) as me, _session(router) as other, _claim_session(router) as me_own, \
+            _claim_session(router) as other_own:
         # Claims are liveliness tokens named by zenoh id: another session can hold one of any id.
         small = other.liveliness().declare_token(keys.geometry_claim("tie", "0"))
         with pytest.raises(ServerRunning, match=r"starting in cell tie \(zenoh id 0\) and wins the tie-break"):
-            claim(_options(router), me, "tie", timeout_s=5)
+            claim(me_own, me, "tie", timeout_s=5)
         small.undeclare()
 
         big_id = "f" * 40
@@ -74,25 +81,25 @@ def test_a_claim_with_a_smaller_id_wins_and_a_larger_one_is_waited_for(router) -
 
         t = threading.Thread(target=withdraw)
         t.start()
-        won = claim(_options(router), me, "tie", timeout_s=10)
+        won = claim(me_own, me, "tie", timeout_s=10)
         t.join()
         assert released_at and time.monotonic() >= released_at[0]
         assert won.zid == zid_of(me)
         # While it holds its claim, a server presence makes any newcomer back off at once.
         token = declare_presence(me, "tie", "geometry", "server")
         with pytest.raises(ServerRunning, match=f"already running in cell tie .*zenoh id {won.zid}"):
-            claim(_options(router), other, "tie", timeout_s=5)
+            claim(other_own, other, "tie", timeout_s=5)
         token.undeclare()
         won.release()
 
 
 def test_a_claimant_that_never_decides_is_named_after_the_timeout(router) -> None:
-    with _session(router) as me, _session(router) as other:
+    with _session(router) as me, _session(router) as other, _claim_session(router) as me_own:
         stuck = other.liveliness().declare_token(keys.geometry_claim("stuck", "f" * 40))
         t0 = time.monotonic()
         with pytest.raises(ClaimStuck, match="f{40} in cell stuck did not resolve within 0.5 s"):
-            claim(_options(router), me, "stuck", timeout_s=0.5)
+            claim(me_own, me, "stuck", timeout_s=0.5)
         assert time.monotonic() - t0 < 5
         stuck.undeclare()
         # It withdrew its own claim on the way out: the next attempt is not blocked by it.
-        claim(_options(router), me, "stuck", timeout_s=5).release()
+        claim(me_own, me, "stuck", timeout_s=5).release()

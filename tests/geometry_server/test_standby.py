@@ -164,6 +164,41 @@ def test_an_act_lost_with_its_server_is_sent_again_and_runs_once_on_the_standby(
         bus.close()
 
 
+def test_a_server_stopped_mid_act_finishes_it_before_the_standby_takes_over(procs, router) -> None:
+    """A graceful stop (SIGINT) lets the act in progress end; the standby takes over with the world after it."""
+    _start(procs, router, "geo1", speed="0.1")
+    _wait(router, ("geometry", "server"))
+    _start(procs, router, "standby", "--standby")
+    _wait(router, "geometry-standby")
+    with open_session(BusOptions(cell=CELL, connect=(router.endpoint,))) as s:
+        moving = threading.Event()
+        sub = s.declare_subscriber(keys.geometry_world(CELL), lambda _sample: moving.set())
+        with open_session(BusOptions(cell=CELL, connect=(router.endpoint,))) as watcher:
+            announce_subscribed(s, watcher, CELL, "world")
+        bus = Bus(s, CELL)
+        with GeometryClient(bus, requester="test") as client:
+            request = GeometryRequest("act", "canMov", ("k1", "curr", "gr2"), "test", request_id="stopped-act-1")
+            replies: list[object] = []
+            t = threading.Thread(target=lambda: replies.append(_ask_or_error(client, request)))
+            t.start()
+            assert moving.wait(30), procs.output("geo1")
+            stopper = threading.Thread(target=lambda: procs.stop("geo1", timeout_s=30))
+            stopper.start()
+            t.join(90)
+            stopper.join(60)
+            assert replies and isinstance(replies[0], GeometryReply), replies
+            reply = replies[0]
+            assert reply.ok  # geo1 finished it and answered (or, had that reply been lost, the standby replays it)
+            _wait(router, ("geometry", "server"))
+            world, _ = _world(client)  # asked of the standby now
+            assert "took over" in procs.output("standby")
+            assert max(abs(a - b) for a, b in zip(world["arms"]["k1"]["q"], reply.plan["waypoints"][-1])) < 1e-9
+            again = client.ask(request)
+            assert again.extra["replayed"] is True and _first_reply(again) == _first_reply(reply)
+        sub.undeclare()
+        bus.close()
+
+
 def _ask_or_error(client: GeometryClient, request: GeometryRequest) -> object:
     try:
         return client.ask(request, timeout_s=60)
