@@ -13,7 +13,7 @@ service (the server calls `handle` and `may_wait` as on the service itself):
 - read-only kinds (int, facts, world, describe) and requests without an id pass straight through.
 
 The cache is bounded by MAX_ENTRIES and MAX_AGE_S (oldest first out). The latest CARRIED_IN_STATE
-entries travel in every GeometryState the server publishes, so a standby that takes over answers a
+entries (at most CARRIED_MAX_BYTES of them) travel in every GeometryState the server publishes, so a standby that takes over answers a
 retry of an act the first server completed with the first server's reply.
 """
 
@@ -31,12 +31,15 @@ from concurrent.futures import TimeoutError as FutureTimeout
 from dataclasses import dataclass
 from typing import Any
 
+import msgpack
+
 log = logging.getLogger(__name__)
 
 CACHED_KINDS = frozenset({"act", "attach", "detach", "add_body", "move_body", "set_q"})
 MAX_ENTRIES = 256          # replies kept; a client retries within seconds, so this is hundreds of retries' worth
 MAX_AGE_S = 600.0          # a reply older than this is forgotten (a retry after it runs again)
-CARRIED_IN_STATE = 32      # latest replies carried to a standby in GeometryState (an act reply is ~5 kB)
+CARRIED_IN_STATE = 32      # latest replies carried to a standby in GeometryState (an act reply is ~5 kB) ...
+CARRIED_MAX_BYTES = 256 * 1024  # ... and at most this many bytes of them, newest first (a state goes out per change)
 REPEAT_WAIT_S = 300.0      # the longest a repeat waits for its first to finish (acts wait up to 120 s, then move)
 
 
@@ -49,6 +52,7 @@ class Entry:
     fingerprint: str
     done_ns: int
     reply: dict[str, Any]
+    size_bytes: int = 0  # of the packed reply, for the state's byte budget
 
     def as_data(self) -> dict[str, Any]:
         """The entry as a plain map (for GeometryState.replies)."""
@@ -104,7 +108,7 @@ class ReplyCache:
         """Store the reply of a request begun here and wake the repeats waiting for it."""
         with self._lock:
             fp, fut = self._running.pop(request_id)
-            entry = Entry(request_id, kind, fp, self._clock_ns(), reply)
+            entry = Entry(request_id, kind, fp, self._clock_ns(), reply, _packed_size(reply))
             self._done[request_id] = entry
             self._prune()
         fut.set_result(entry)
@@ -116,11 +120,18 @@ class ReplyCache:
             _, fut = self._running.pop(request_id)
         fut.set_exception(exc)
 
-    def recent(self, n: int = CARRIED_IN_STATE) -> list[dict[str, Any]]:
-        """The latest `n` served entries as plain maps, oldest first."""
+    def recent(self, n: int = CARRIED_IN_STATE, max_bytes: int = CARRIED_MAX_BYTES) -> list[dict[str, Any]]:
+        """The latest served entries, at most `n` and `max_bytes` of replies, as plain maps, oldest first."""
         with self._lock:
             self._prune()
-            return [e.as_data() for e in list(self._done.values())[-n:]] if n > 0 else []
+            out: list[dict[str, Any]] = []
+            total = 0
+            for e in reversed(self._done.values()):
+                total += e.size_bytes
+                if len(out) >= n or total > max_bytes:
+                    break
+                out.append(e.as_data())
+            return out[::-1]
 
     def load(self, entries: list[dict[str, Any]]) -> int:
         """Take over entries another server published (GeometryState.replies); returns how many were kept."""
@@ -128,7 +139,9 @@ class ReplyCache:
         with self._lock:
             for d in sorted(entries, key=lambda d: d.get("done_ns", 0)):
                 try:
-                    entry = Entry(str(d["id"]), str(d["kind"]), str(d["fingerprint"]), int(d["done_ns"]), dict(d["reply"]))
+                    reply = dict(d["reply"])
+                    entry = Entry(str(d["id"]), str(d["kind"]), str(d["fingerprint"]), int(d["done_ns"]), reply,
+                                  _packed_size(reply))
                 except (KeyError, TypeError, ValueError):
                     log.warning("ignoring a malformed reply entry in the published state: %r", d)
                     continue
@@ -215,6 +228,10 @@ class IdempotentService:
         if name == "service":  # not set yet (copying): no recursion
             raise AttributeError(name)
         return getattr(self.service, name)  # anything else the server may ask of the service
+
+
+def _packed_size(reply: dict[str, Any]) -> int:
+    return len(msgpack.packb(reply, default=lambda v: v.tolist() if hasattr(v, "tolist") else repr(v)))
 
 
 def _reused(rid: str, kind: str) -> dict[str, Any]:

@@ -93,6 +93,9 @@ def test_the_cache_is_bounded_in_size_and_age() -> None:
     assert cache.begin("id0", "act", "fp") is None  # forgotten: it would run again
     cache.fail("id0", RuntimeError("not run"))
     assert cache.begin("id4", "act", "fp").reply == {"ok": True, "n": 4}
+    assert [e["id"] for e in cache.recent(2)] == ["id3", "id4"]  # the newest, oldest first
+    one = cache.begin("id4", "act", "fp").size_bytes
+    assert [e["id"] for e in cache.recent(10, max_bytes=2 * one)] == ["id3", "id4"]  # a byte budget too
     now[0] += 9_000_000_000  # id2 (done at 2 s) is now 12 s old, id4 (at 4 s) 10 s
     assert [e["id"] for e in cache.recent(10)] == ["id4"]
 
