@@ -87,12 +87,12 @@ def run(args: argparse.Namespace) -> int:
                 loaded = standby.latest() or loaded
             finally:
                 standby.shutdown()
-            world_state.restore(service, dataclasses.asdict(loaded))
         else:
             server_claim = claim(own, session, options.cell)
         try:
             cache = ReplyCache()
             if loaded is not None:
+                world_state.restore(service, dataclasses.asdict(loaded))
                 kept = cache.load(list(loaded.replies))
                 print(f"geobdi geometry: took over from {loaded.zid} with its world (state {loaded.seq}, "
                       f"{kept} recent replies)", file=sys.stderr, flush=True)
