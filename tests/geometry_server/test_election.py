@@ -9,7 +9,7 @@ import pytest
 
 from bus import keys
 from bus.config import BusOptions
-from bus.presence import declare_presence
+from bus.presence import declare_presence, wait_for_roles
 from bus.session import open_session
 from geometry_server.election import ClaimStuck, ServerRunning, claim, open_claim_session, zid_of
 
@@ -87,6 +87,7 @@ def test_a_claim_with_a_smaller_id_wins_and_a_larger_one_is_waited_for(router) -
         assert won.zid == zid_of(me)
         # While it holds its claim, a server presence makes any newcomer back off at once.
         token = declare_presence(me, "tie", "geometry", "server")
+        wait_for_roles(other, "tie", [("geometry", "server")], timeout_s=10)  # (before: "starting", as in a race)
         with pytest.raises(ServerRunning, match=f"already running in cell tie .*zenoh id {won.zid}"):
             claim(other_own, other, "tie", timeout_s=5)
         token.undeclare()

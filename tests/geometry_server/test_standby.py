@@ -21,7 +21,7 @@ from bus.presence import wait_for_roles
 from bus.session import Bus, open_session
 from geobdi.supervise import free_port, geobdi_command
 from geometry_server.client import GeometryClient
-from tests.conftest import announce_subscribed, run_geobdi
+from tests.conftest import _env, announce_subscribed, run_geobdi
 
 CELL = "standby"
 GR7_EPC = "urn:epc:id:sgtin:4012345.066601.7"
@@ -222,13 +222,7 @@ def test_a_standby_refuses_a_server_that_is_its_own_router(procs, monkeypatch) -
                 raise
             time.sleep(0.2)
     res = subprocess.run(geobdi_command("geometry", "--standby", "--cell", CELL), capture_output=True, text=True,
-                         timeout=60, env={**procs.env, **_environ()})
+                         timeout=60, env=_env())  # GEOBDI_CONNECT from monkeypatch: the server's own router
     assert res.returncode == 2, res.stderr
     assert "is also the cell's router" in res.stderr and "Traceback" not in res.stderr
 
-
-def _environ() -> dict[str, str]:
-    import os
-
-    from tests.conftest import ROOT
-    return {**os.environ, "PYTHONPATH": str(ROOT)}
