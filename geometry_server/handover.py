@@ -1,7 +1,8 @@
 """Handing the cell's geometry over to a standby: the active server publishes its world, a standby follows it.
 
 The active server publishes a GeometryState on `cell/<c>/geometry/state` (BLOCK: a standby must not miss
-one) when it starts and after every world-changing request, before that request's reply goes out, and
+one) when it starts and after every world-changing request, and confirms it reached the router (one
+round trip) before that request's reply goes out, and
 answers queries there with the latest one (so a standby started later has it at once). Both ends use
 their claim session (geometry_server.election) for it, so states and claims travel in one order. A standby
 (`geobdi geometry --standby`) keeps the latest state, declares presence `geometry-standby/<zid>` once it
@@ -32,6 +33,7 @@ from geometry_server.idempotency import CARRIED_IN_STATE, ReplyCache
 log = logging.getLogger(__name__)
 
 STATE_WAIT_S = 10.0      # a standby waits this long for the running server's state before it gives up
+FLUSH_TIMEOUT_S = 2.0    # the round trip after each state (answered by the router in well under 1 ms)
 STANDBY_ROLE = "geometry-standby"
 SERVER = ("geometry", "server")
 
@@ -58,6 +60,7 @@ class StatePublisher:
         self._seq = seq
         self._router = router
         self._key = keys.geometry_state(bus.cell)
+        self._flush_key = keys.geometry_claim(bus.cell, zid or "none")
         self._reply_key = zenoh.KeyExpr(self._key)
         self._latest: bytes | None = None
         self._lock = threading.Lock()
@@ -78,7 +81,19 @@ class StatePublisher:
             self._bus.put(self._key, msg)
             # A query reply carries no _seq of the put stream (seq 0), so the stream's numbering stays gapless.
             self._latest = codec.encode(msg, stamp_ns=time.time_ns(), seq=0)
+            self._flush()
         return msg
+
+    def _flush(self) -> None:
+        """A round trip through the router on this session (~0.1 ms): when it returns, the router has the state
+        and has passed it on to the standbys, so a reply sent after it never tells of a change a standby lacks,
+        and a claim released after it goes after the last state. (A liveliness query: this session declares no
+        liveliness subscriber, so the router answers it, not the session itself.)"""
+        try:
+            for _ in self._bus.session.liveliness().get(self._flush_key, timeout=FLUSH_TIMEOUT_S):
+                pass
+        except zenoh.ZError as exc:
+            log.warning("could not confirm the state publication on %s: %s", self._key, exc)
 
     def _on_query(self, query: zenoh.Query) -> None:
         latest = self._latest
@@ -110,8 +125,11 @@ class StateFollower:
 
     def setup(self) -> StateFollower:
         """Subscribe, then ask the running server for its latest state (whichever is newer is kept)."""
-        self._sub = self._session.declare_subscriber(self._key, self._on_sample)
-        self._session.get(self._key, self._on_reply, timeout=STATE_WAIT_S)
+        # indirect=False: taken on the network thread, in order with what else comes in on the session, so a
+        # state that arrived before the stopping server's claim went is in latest() once that is seen (a
+        # helper thread, zenoh's default, could still hold it).
+        self._sub = self._session.declare_subscriber(self._key, zenoh.handlers.Callback(self._on_sample, indirect=False))
+        self._session.get(self._key, zenoh.handlers.Callback(self._on_reply, indirect=False), timeout=STATE_WAIT_S)
         return self
 
     def latest(self) -> GeometryState | None:

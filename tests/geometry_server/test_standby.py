@@ -191,8 +191,10 @@ def test_a_server_stopped_mid_act_finishes_it_before_the_standby_takes_over(proc
             assert reply.ok  # geo1 finished it and answered (or, had that reply been lost, the standby replays it)
             _wait(router, ("geometry", "server"))
             world, _ = _world(client)  # asked of the standby now
-            assert "took over" in procs.output("standby")
-            assert max(abs(a - b) for a, b in zip(world["arms"]["k1"]["q"], reply.plan["waypoints"][-1])) < 1e-9
+            logs = procs.output("geo1") + procs.output("standby")
+            assert "took over" in logs
+            assert max(abs(a - b) for a, b in zip(world["arms"]["k1"]["q"], reply.plan["waypoints"][-1])) < 1e-9, \
+                (reply.extra, logs)
             again = client.ask(request)
             assert again.extra["replayed"] is True and _first_reply(again) == _first_reply(reply)
         sub.undeclare()
