@@ -8,7 +8,9 @@ their claim session (geometry_server.election) for it, so states and claims trav
 (`geobdi geometry --standby`) keeps the latest state, declares presence `geometry-standby/<zid>` once it
 has one, and when the server's presence `geometry/server` goes it claims the role (geometry_server.election;
 several standbys: one wins, the others go on standing by), waiting for the old server's claim to go
-(a server that stops finishes its requests in progress first), loads the state and only then serves.
+(a server that stops finishes its requests in progress first), asks for the state once more (a stopping
+server goes on answering until its successor serves: a put can be missed, that answer not), loads it
+and only then serves.
 A motion in flight when the active server died is lost with it: the standby's world is the one after
 the last completed change, and a retry of that act plans again from there.
 """
@@ -34,6 +36,7 @@ log = logging.getLogger(__name__)
 
 STATE_WAIT_S = 10.0      # a standby waits this long for the running server's state before it gives up
 FLUSH_TIMEOUT_S = 2.0    # the round trip after each state (answered by the router in well under 1 ms)
+HANDOVER_WAIT_S = 10.0   # a stopping server answers state queries this long at most, until its successor serves
 STANDBY_ROLE = "geometry-standby"
 SERVER = ("geometry", "server")
 
@@ -105,6 +108,24 @@ class StatePublisher:
         finally:
             query.drop()
 
+    def linger(self, session: zenoh.Session, cell: str, timeout_s: float = HANDOVER_WAIT_S) -> bool:
+        """After the claim is released: go on answering state queries until a standby that was there serves
+        (presence geometry/server), at most timeout_s; True when one did (or none was there).
+
+        The taking-over standby asks for the state once it holds the claim: that answer is the last state
+        for sure, while a put of it can be missed (seen here about once in 40 stops under load)."""
+        if not any(role == STANDBY_ROLE for role, _ in alive(session, cell)):
+            return True
+        watch = PresenceWatch(session, cell).setup()
+        try:
+            watch.wait_for([SERVER], timeout_s)
+            return True
+        except BusError:
+            log.warning("no standby took over within %g s", timeout_s)
+            return False
+        finally:
+            watch.shutdown()
+
     def shutdown(self) -> None:
         """Stop answering state queries."""
         if self._queryable is not None:
@@ -136,6 +157,12 @@ class StateFollower:
         """The newest state seen, or None."""
         with self._lock:
             return self._latest
+
+    def refresh(self, timeout_s: float = STATE_WAIT_S) -> GeometryState | None:
+        """Ask the state queryable (a stopping server answers until its successor serves); the newest state."""
+        for reply in self._session.get(self._key, timeout=timeout_s):
+            self._on_reply(reply)
+        return self.latest()
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         self._take(sample)
@@ -239,6 +266,10 @@ class Standby:
     def latest(self) -> GeometryState | None:
         """The newest state of the active server seen so far."""
         return self._follower.latest()
+
+    def final_state(self) -> GeometryState | None:
+        """Once this standby holds the claim: the stopping server's last state (asked of it), else the newest seen."""
+        return self._follower.refresh()
 
     def wait_for_server(self, timeout_s: float) -> bool:
         """After a lost claim: wait until the winner serves (its presence is up); False if it never came."""

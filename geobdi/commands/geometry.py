@@ -83,8 +83,8 @@ def run(args: argparse.Namespace) -> int:
                     except ServerRunning as exc:  # another standby won: follow it
                         print(f"geobdi geometry: standby: {exc}; standing by", file=sys.stderr, flush=True)
                         standby.wait_for_server(60.0)
-                # The latest state may be newer than the one that ended the wait.
-                loaded = standby.latest() or loaded
+                # The last state of a stopping server (newer than the one that ended the wait, if it finished work).
+                loaded = standby.final_state() or loaded
             finally:
                 standby.shutdown()
         else:
@@ -110,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
                   file=sys.stderr, flush=True)
             stop.wait()
             server.shutdown()  # waits for the requests in progress: their states are published
+            server_claim.release()  # a standby may take over now; it asks for the last state
+            publisher.linger(session, options.cell)
             publisher.shutdown()
             bus.close()
             state_bus.close()

@@ -38,7 +38,8 @@ def _wait(router, *roles) -> None:
 
 
 def _zid(output: str) -> str:
-    m = re.search(r"serving cell \S+ from \S+ \(zenoh id ([0-9a-f]+)\)", output)
+    """The zenoh id a server process printed first ("serving ... (zenoh id X)", or as a standby "standby ... (zenoh id X)")."""
+    m = re.search(r"\(zenoh id ([0-9a-f]+)\)", output)
     assert m, output
     return m.group(1)
 
@@ -194,7 +195,7 @@ def test_a_server_stopped_mid_act_finishes_it_before_the_standby_takes_over(proc
             logs = procs.output("geo1") + procs.output("standby")
             assert "took over" in logs
             assert max(abs(a - b) for a, b in zip(world["arms"]["k1"]["q"], reply.plan["waypoints"][-1])) < 1e-9, \
-                (reply.extra, logs)
+                f"retries={reply.extra.get('retries')} replayed={reply.extra.get('replayed')}\n{logs}"
             again = client.ask(request)
             assert again.extra["replayed"] is True and _first_reply(again) == _first_reply(reply)
         sub.undeclare()
