@@ -68,6 +68,7 @@ class GeometryServer:
         self._lanes: dict[str, ThreadPoolExecutor] = {}
         self._pending: set[Future] = set()
         self._closed = False
+        self._hurry = threading.Event()
         self._queryable: zenoh.Queryable | None = None
         self._token: zenoh.LivelinessToken | None = None
         self._lock = threading.Lock()
@@ -162,12 +163,28 @@ class GeometryServer:
                               served_ns=done_ns, duration_ns=done_ns - received_ns)
         self._bus.put(self._audit_key, audit)
 
-    def shutdown(self) -> None:
-        """Stop serving: the service gives up what is in progress (its computations and waits end within
-        ~50 ms), queued requests get SHUTDOWN_DRAIN_S to be answered (with an error), the rest are dropped."""
+    def hurry(self) -> None:
+        """End a graceful shutdown's wait now (a second signal, a SIGTERM): give up what is in progress."""
+        self._hurry.set()
+
+    def shutdown(self, graceful_s: float = 0.0) -> None:
+        """Stop serving. With graceful_s > 0 (a Ctrl-C) no new query is taken and the requests in progress
+        (a motion under way) get up to graceful_s to finish and reply; then, and at once without it (a
+        SIGTERM), the service gives up what is still in progress (computations and waits end within
+        ~50 ms, a motion stops where the arm is), queued requests get SHUTDOWN_DRAIN_S to be answered
+        (with an error), the rest are dropped."""
         if self._token is not None:
             self._token.undeclare()
             self._token = None
+        if graceful_s > 0:
+            if self._queryable is not None:
+                self._queryable.undeclare()
+                self._queryable = None
+            with self._lock:
+                pending = list(self._pending)
+            deadline = time.monotonic() + graceful_s
+            while pending and not self._hurry.is_set() and time.monotonic() < deadline:
+                pending = list(futures_wait(pending, timeout=0.05).not_done)
         self._service.shutdown()
         if self._queryable is not None:
             self._queryable.undeclare()
