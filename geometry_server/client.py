@@ -98,6 +98,8 @@ class GeometryClient:
             with self._lock:
                 q = self._queriers.get(timeout_s)
                 if q is None:
+                    if not self._queriers:  # the first use: from now on a lost router is logged
+                        self._bus.watch_link(f"geometry client {self._requester or 'anonymous'}")
                     q = self._bus.session.declare_querier(self._key, target=zenoh.QueryTarget.BEST_MATCHING,
                                                           timeout=timeout_s)
                     if self._route.listener is None:  # every querier of the key has the same matching status

@@ -82,6 +82,7 @@ class GeometryServer:
         self._queryable = self._bus.session.declare_queryable(
             self._key, zenoh.handlers.Callback(self._on_query, indirect=True), complete=True)
         self._token = declare_presence(self._bus.session, self._bus.cell, "geometry", self._name)
+        self._bus.watch_link(f"geometry {self._name}")  # a lost router is logged, not silent
         return self
 
     def publish_world(self, state: Any) -> None:
