@@ -66,9 +66,7 @@ def _intention(it: Intention) -> dict[str, Any]:
 
 def plc_dict(snap: PlcSnapshot) -> dict[str, Any]:
     """A PLC snapshot as a plain map."""
-    return {"station": snap.station, "scan": snap.scan, "inputs": snap.inputs, "outputs": snap.outputs,
-            "forced": snap.forced, "tripped": snap.tripped, "reason": snap.reason, "overruns": snap.overruns,
-            "running": snap.running}
+    return snap.as_dict()
 
 
 class MindServer:

@@ -1,9 +1,14 @@
-"""A station: one agent, its simulated PLC and its bus adapter, in one process.
+"""A station: one agent, its simulated PLC and its bus adapter.
 
-`Station(config, bus, clock, cell_config=...)` builds everything (no I/O); `setup()` connects it in an
-order that needs no sleeping: the PLC first (its I/O image exists, percepts are ready), then the
-agent's inbox, events and presence token (role `station`: peers that see it can reach it), then the
-agent's cycles and the PLC's scans start. The agent talks to
+The agent and its bus adapter run in this process; the PLC runs in a child process of its own
+(stations.plc.process, reached through stations.plc.link), as a real PLC is hardware of its own: a
+frozen agent process cannot freeze the PLC's scan or its watchdog. Users still see one station: one
+presence token, one `mind`, one process to start and stop.
+
+`Station(config, bus, clock, program, plc=PlcLink(...))` builds everything (no I/O); `setup()` connects
+it in an order that needs no sleeping: the PLC first (its process scans, its I/O image exists,
+percepts are ready), then the agent's inbox, events and presence token (role `station`: peers that
+see it can reach it), then the agent's cycles start. The agent talks to
 
 * its PLC through actions (`setOutput`, `command`, `resetPlc`) that return the PLC's futures, and
   through percepts (its inputs, `source(percept)`);
@@ -11,8 +16,9 @@ agent's cycles and the PLC's scans start. The agent talks to
 * the geometry server through the §4 encapsulation (`!e_p`: INT, exec, post);
 * an inspector through its `mind` queryable (stations.mind, `geobdi inspect`).
 
-Its loop feeds the PLC's watchdog on every cycle and at least every idle tick; a pending INT, a PLC
-action or a message round trip suspends only the intention that waits on it.
+Its loop feeds the PLC's watchdog (a heartbeat down the pipe) on every cycle and at least every idle
+tick; a pending INT, a PLC action or a message round trip suspends only the intention that waits on
+it. If the PLC process ends by itself, the station stops with an error (`plc_lost`).
 """
 
 from __future__ import annotations
@@ -22,7 +28,6 @@ from collections.abc import Callable
 from concurrent.futures import Future
 from pathlib import Path
 
-from bus import keys
 from bus.session import Bus
 from geometry_server.client import GeometryClient
 from stations.agentspeak.agent import Agent
@@ -30,14 +35,12 @@ from stations.agentspeak.plans import CompiledProgram
 from stations.agentspeak.terms import Struct, to_str
 from stations.clock import Clock
 from stations.config import StationConfig
-from stations.devices import build_devices
 from stations.encapsulation import GeometricPredicate, GeometryBridge, encapsulation_program
 from stations.host import AgentHost
 from stations.mind import MindServer
-from stations.outbox import Outbox
 from stations.plc import environment
+from stations.plc.link import PlcLink
 from stations.plc.percepts import percepts
-from stations.plc.scan import Plc
 
 log = logging.getLogger(__name__)
 
@@ -55,7 +58,7 @@ class UnknownAction(Exception):
 class StationEnvironment:
     """The agent's environment: the PLC's actions, each a future that wakes the agent when it completes."""
 
-    def __init__(self, name: str, plc: Plc, wake: Callable[..., None]) -> None:
+    def __init__(self, name: str, plc: PlcLink, wake: Callable[..., None]) -> None:
         self._name = name
         self._plc = plc
         self._wake = wake
@@ -71,7 +74,7 @@ class Station:
     """Agent + PLC + bus adapter of one station."""
 
     def __init__(self, config: StationConfig, bus: Bus, clock: Clock, program: CompiledProgram,
-                 predicates: tuple[GeometricPredicate, ...] = (), *,
+                 predicates: tuple[GeometricPredicate, ...] = (), *, plc: PlcLink,
                  out: Callable[[str], None] | None = None, on_stop: Callable[[], None] | None = None) -> None:
         self.config = config
         self.name = config.name
@@ -79,13 +82,11 @@ class Station:
         self.clock = clock
         self._program = program
         self._predicates = predicates
-        cell = bus.cell
-        self.outbox = Outbox(bus.put, f"{self.name}-plc")
-        self._plc_keys = {"in": keys.plc(cell, self.name, "in"), "out": keys.plc(cell, self.name, "out"),
-                          "status": keys.plc_status(cell, self.name)}
-        pc = config.plc
-        self.plc = Plc(pc, clock, build_devices(pc.devices, pc.tags), publish=self._publish_plc,
-                       on_inputs=self._on_inputs)
+        self._on_stop = on_stop
+        self.plc = plc
+        plc.on_inputs = self._on_inputs
+        plc.on_lost = self._plc_lost
+        self.plc_lost = False
         self.agent = Agent(self.name, None, clock=clock.sim_ns, out=out, warn=self._warn)
         self.host = AgentHost(bus, self.agent, clock, idle_tick_s=IDLE_TICK_S, on_cycle=self.plc.heartbeat,
                               on_stop=on_stop)
@@ -98,22 +99,21 @@ class Station:
     def _warn(self, line: str) -> None:
         log.warning("%s", line)
 
-    def _publish_plc(self, kind: str, message: object) -> None:
-        # I/O images: the newest supersedes one not yet sent (DROP traffic); status changes all go out
-        if kind == "status":
-            self.outbox.post(self._plc_keys[kind], message)
-        else:
-            self.outbox.post_latest(self._plc_keys[kind], message)
+    def _plc_lost(self, code: int | None) -> None:
+        log.error("station %s: its PLC process ended (code %s); the station stops", self.name, code)
+        self.plc_lost = True
+        if self._on_stop is not None:
+            self._on_stop()
 
     def _on_inputs(self, inputs: dict, tripped: bool) -> None:
         self.agent.set_percepts(percepts(inputs, tripped, self.config.plc.tags))
         self.host.runner.wake()
 
     def setup(self) -> Station:
-        """Connect and start: PLC scans, agent (inbox, events, presence, cycles), link watch."""
-        self.outbox.setup()
-        self._on_inputs(*self.plc.perceived())     # the agent starts with its PLC's inputs perceived
+        """Connect and start: the PLC process (scanning), the agent (inbox, events, presence, cycles), link watch."""
         self.plc.setup()
+        self._on_inputs(*self.plc.perceived())     # the agent starts with its PLC's inputs perceived
+        self.plc.arm()                             # watched from before anyone can see the station
         programs = [self._program]
         if self._predicates:
             self.bridge.register(self.agent, self._predicates)
@@ -129,12 +129,11 @@ class Station:
         return self.host.runner
 
     def shutdown(self) -> None:
-        """Stop the agent (its presence goes), then the PLC, then send what is queued."""
+        """Stop the agent (its presence goes), then the PLC (it drives its outputs safe and exits)."""
         self.mind.shutdown()
         self.host.shutdown()
         self.plc.shutdown()
         self.geometry.close()
-        self.outbox.shutdown()
 
 
 def program_path(config: StationConfig, override: Path | None = None) -> Path:

@@ -12,6 +12,7 @@ loop fails, 2 for a bad flag or config.
 from __future__ import annotations
 
 import argparse
+import logging
 import signal
 import sys
 import threading
@@ -46,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
     from stations.clock import SimClock
     from stations.config import load_stations_config
     from stations.encapsulation import read_predicates
+    from stations.plc.link import PlcLink
     from stations.station import Station
 
     options = options_from_args(args)
@@ -74,14 +76,25 @@ def run(args: argparse.Namespace) -> int:
 
     with open_session(options) as session:
         bus = Bus(session, options.cell)
-        station = Station(config, bus, SimClock(args.speed), program, predicates, out=out, on_stop=done.set)
-        station.setup()
+        plc = PlcLink(args.name, args.config, options, speed=args.speed, log_level=logging.getLogger().level)
+        station = Station(config, bus, SimClock(args.speed), program, predicates, plc=plc, out=out,
+                          on_stop=done.set)
+        try:
+            station.setup()
+        except BaseException:
+            station.shutdown()
+            raise
         print(f"geobdi station {args.name}: running in cell {options.cell} (program {path}, PLC scan "
-              f"{config.plc.scan_period_ms:g} ms, speed {args.speed:g})", file=sys.stderr, flush=True)
+              f"{config.plc.scan_period_ms:g} ms in its own process, pid {plc.pid}, speed {args.speed:g})",
+              file=sys.stderr, flush=True)
         done.wait()
         failed = station.runner.error
+        lost = station.plc_lost
         station.shutdown()
         bus.close()
+    if lost:
+        print(f"geobdi station {args.name}: its PLC process ended; the station stopped", file=sys.stderr)
+        return EXIT_PROGRAM
     if failed is not None:
         print(f"geobdi station {args.name}: the agent's loop failed: {type(failed).__name__}: {failed}",
               file=sys.stderr)

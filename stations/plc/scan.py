@@ -55,6 +55,17 @@ class PlcSnapshot:
     overruns: int
     running: dict[str, str]          # device -> the command it is carrying out
 
+    def as_dict(self) -> dict[str, Any]:
+        """Plain data (the mind's `plc` map; what the PLC process sends its agent)."""
+        return {"station": self.station, "scan": self.scan, "inputs": self.inputs, "outputs": self.outputs,
+                "forced": self.forced, "tripped": self.tripped, "reason": self.reason, "overruns": self.overruns,
+                "running": self.running}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> PlcSnapshot:
+        return cls(d["station"], d["scan"], dict(d["inputs"]), dict(d["outputs"]), dict(d["forced"]),
+                   bool(d["tripped"]), d["reason"], d["overruns"], dict(d["running"]))
+
 
 @dataclass
 class _Running:
@@ -68,19 +79,23 @@ class Plc:
     """One station's PLC. Build (no I/O, no thread), `setup()` starts the scan thread, `shutdown()` stops it.
 
     `publish(kind, message)` gets PlcImage for kind "in"/"out" and PlcStatus for "status";
-    `on_inputs(inputs, tripped)` gets the perceivable inputs whenever one of them changed (beyond its deadband).
-    Both are called on the scan thread and must return at once.
+    `on_inputs(inputs, tripped)` gets the perceivable inputs whenever one of them changed (beyond its deadband);
+    `on_scan(snapshot)` the state after every scan. All are called on the scan thread and must return at once.
+    The futures of a scan are completed at its end, after its inputs went to `on_inputs`.
     """
 
     def __init__(self, config: PlcConfig, clock: Clock, devices: Mapping[str, Device] | None = None, *,
                  publish: Callable[[str, Any], None] | None = None,
-                 on_inputs: Callable[[dict[str, Value], bool], None] | None = None) -> None:
+                 on_inputs: Callable[[dict[str, Value], bool], None] | None = None,
+                 on_scan: Callable[[PlcSnapshot], None] | None = None) -> None:
         self.config = config
         self.station = config.station
         self._clock = clock
         self.devices: dict[str, Device] = dict(devices or {})
         self._publish = publish
         self._on_inputs = on_inputs
+        self._on_scan = on_scan
+        self._failures: list[tuple[Future, PlcError]] = []
         self._period_ns = int(config.scan_period_ms * 1e6)
         self._publish_every_ns = int(config.publish_every_s * 1e9)
         self.watchdog = Watchdog(int(config.watchdog_ms * 1e6))
@@ -145,6 +160,12 @@ class Plc:
         """Clear a watchdog trip (fails while the heartbeat is still missing)."""
         return self._request("reset", ())
 
+    def trip(self, reason: str, level: int = logging.WARNING) -> Future:
+        """Drive the outputs safe at the next scan and latch, as the watchdog does (the agent's process is
+        gone, the station stops); done at that scan, logged at `level`. A PLC already tripped keeps its
+        first reason."""
+        return self._request("trip", (reason, level))
+
     def heartbeat(self) -> None:
         """The agent is alive (called from its loop)."""
         self._heartbeat_ns = self._clock.monotonic_ns()
@@ -197,22 +218,27 @@ class Plc:
                     self._dirty["status"] = True
                     written.append(fut)
                 elif kind == "reset":
-                    self._reset(now, fut)
+                    self._reset(now)
+                    written.append(fut)
+                elif kind == "trip":
+                    if not self.watchdog.tripped:
+                        self.watchdog.force_trip()
+                        self._trip(args[0], outputs, args[0], level=args[1])
+                    written.append(fut)
             except PlcError as exc:
-                fut.set_exception(exc)
+                self._fail(fut, exc)
         # running commands
         for name, run in list(self._running.items()):
             state = run.device.progress(run.command, inputs)
             if state == "done":
                 del self._running[name]
-                run.future.set_result(True)
+                written.append(run.future)
             elif state == "fault":
                 del self._running[name]
-                run.future.set_exception(DeviceFault(self.station, name, run.command, run.device.fault_signal()))
+                self._fail(run.future, DeviceFault(self.station, name, run.command, run.device.fault_signal()))
             elif sim > run.deadline_sim_ns:
                 del self._running[name]
-                run.future.set_exception(DeviceTimeout(self.station, name, run.command,
-                                                       run.device.timeout_ns / 1e6))
+                self._fail(run.future, DeviceTimeout(self.station, name, run.command, run.device.timeout_ns / 1e6))
         # write outputs
         if outputs != self._outputs:
             self._dirty["out"] = True
@@ -222,9 +248,18 @@ class Plc:
             self._inputs_changed = True
         self._inputs = inputs
         self.scans += 1
+        self._report(now)
+        # completions last: whoever waits on one sees this scan's inputs already perceived and published
         for fut in written:
             fut.set_result(True)
-        self._report(now)
+        failed, self._failures = self._failures, []
+        for fut, exc in failed:
+            fut.set_exception(exc)
+        if self._on_scan is not None:
+            self._on_scan(self._snapshot)
+
+    def _fail(self, fut: Future, exc: PlcError) -> None:
+        self._failures.append((fut, exc))
 
     def _check_writable(self, tag: str, value: Value, inputs: dict, outputs: dict) -> None:
         if self.watchdog.tripped:
@@ -240,25 +275,24 @@ class Plc:
             self._check_writable(tag, value, inputs, outputs)
         old = self._running.pop(name, None)
         if old is not None:
-            old.future.set_exception(CommandAborted(self.station, name, old.command, f"replaced by {command}"))
+            self._fail(old.future, CommandAborted(self.station, name, old.command, f"replaced by {command}"))
         outputs.update(writes)
         self._running[name] = _Running(device, command, fut, sim + device.timeout_ns)
 
-    def _trip(self, reason: str, outputs: dict) -> None:
+    def _trip(self, reason: str, outputs: dict, why: str = "the watchdog tripped", level: int = logging.WARNING) -> None:
         self._reason = reason
         for spec in self.config.outputs():
             if spec.safe is not None:
                 outputs[spec.name] = spec.safe
         for name, run in list(self._running.items()):
-            run.future.set_exception(CommandAborted(self.station, name, run.command, "the watchdog tripped"))
+            self._fail(run.future, CommandAborted(self.station, name, run.command, why))
         self._running.clear()
         self._dirty["status"] = True
         self._inputs_changed = True  # the agent perceives the trip
-        log.warning("PLC %s tripped: %s; outputs driven safe", self.station, reason)
+        log.log(level, "PLC %s tripped: %s; outputs driven safe", self.station, reason)
 
-    def _reset(self, now: int, fut: Future) -> None:
+    def _reset(self, now: int) -> None:
         if not self.watchdog.tripped:
-            fut.set_result(True)
             return
         if not self.watchdog.reset(now):
             raise WatchdogTripped(self.station, "the agent's heartbeat is still missing")
@@ -266,7 +300,6 @@ class Plc:
         self._reason = ""
         self._dirty["status"] = True
         self._inputs_changed = True
-        fut.set_result(True)
 
     def _report(self, now: int) -> None:
         if self._inputs_changed:

@@ -42,6 +42,12 @@ class Watchdog:
             return True
         return False
 
+    def force_trip(self) -> None:
+        """Trip now, whatever the heartbeat (the PLC drives safe for another reason: its agent is gone)."""
+        if not self.tripped:
+            self.tripped = True
+            self.trips += 1
+
     def reset(self, now_ns: int) -> bool:
         """Clear a trip if the heartbeat is fresh again; False (still tripped) when it is not."""
         if not self.tripped:

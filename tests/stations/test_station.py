@@ -4,79 +4,20 @@ from other agents, a dead receiver, bad flags."""
 from __future__ import annotations
 
 import json
-import threading
 import time
-from collections import defaultdict
 
 import pytest
-import zenoh
 
-from bus import codec
 from bus.config import BusOptions
 from bus.messages import AgentEvent, PlcImage, PlcStatus
 from bus.presence import wait_for_roles
-from bus.session import Bus, open_session
+from bus.session import open_session
 from geobdi.supervise import geobdi_command
-from stations.agentspeak import Agent, compile_source
-from stations.clock import SimClock
-from stations.host import AgentHost
 from stations.transport import ROLE
 from tests.conftest import run_geobdi
+from tests.stations.busview import TestAgent, Traffic, alive
 
 CELL = "st"
-
-TESTER = """
-+!ask(R, Q) <- .send(R, askOne, Q, A); .print("answer ", A).
-+!tell(R, G) <- .send(R, achieve, G); .print("sent ", G).
--!tell(R, G)[error_msg(M)] <- .print("failed: ", M).
-"""
-
-
-class TestAgent:
-    __test__ = False
-    """An agent in the test process, on the same bus as the stations."""
-
-    def __init__(self, session: zenoh.Session) -> None:
-        self.lines: list[str] = []
-        self.cond = threading.Condition()
-        clock = SimClock()
-        self.host = AgentHost(Bus(session, CELL), Agent("tester", None, clock=clock.sim_ns, out=self._out), clock)
-        self.host.setup(compile_source(TESTER, "tester.asl"))
-        self.host.start()
-
-    def _out(self, line: str) -> None:
-        with self.cond:
-            self.lines.append(line)
-            self.cond.notify_all()
-
-    def achieve(self, goal: str, prefix: str, timeout_s: float = 15) -> str:
-        n = len(self.lines)
-        self.host.runner.call_soon(lambda: self.host.agent.achieve(goal))
-        with self.cond:
-            assert self.cond.wait_for(lambda: any(ln.startswith(prefix) for ln in self.lines[n:]), timeout_s), self.lines
-            return next(ln for ln in self.lines[n:] if ln.startswith(prefix))
-
-
-class Traffic:
-    """Every message on the cell's agent and PLC keys, decoded, by key."""
-
-    def __init__(self, session: zenoh.Session) -> None:
-        self.by_key: dict[str, list] = defaultdict(list)
-        self.cond = threading.Condition()
-        self.subs = [session.declare_subscriber(f"cell/{CELL}/{what}/**", self._on) for what in ("agent", "plc")]
-
-    def _on(self, sample: zenoh.Sample) -> None:
-        env = codec.decode(str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding))
-        with self.cond:
-            self.by_key[str(sample.key_expr)].append(env.message)
-            self.cond.notify_all()
-
-    def wait(self, key: str, test, timeout_s: float = 15):
-        with self.cond:
-            assert self.cond.wait_for(lambda: any(test(m) for m in self.by_key[f"cell/{CELL}/{key}"]), timeout_s), \
-                self.by_key[f"cell/{CELL}/{key}"][-5:]
-            return next(m for m in self.by_key[f"cell/{CELL}/{key}"] if test(m))
-
 
 def _station(procs, router, name: str, *extra: str) -> None:
     procs.start(name, geobdi_command("station", name, *router.flags(CELL), "--speed", "10", *extra))
@@ -84,11 +25,11 @@ def _station(procs, router, name: str, *extra: str) -> None:
 
 def test_stations_run_their_plc_and_talk_to_other_agents(procs, router) -> None:
     with open_session(BusOptions(cell=CELL, connect=(router.endpoint,))) as session:
-        traffic = Traffic(session)
+        traffic = Traffic(session, CELL)
         _station(procs, router, "k1")
         _station(procs, router, "rack")
-        procs.wait_until(lambda poll_s: _alive(session, ["k1", "rack"], poll_s), 30, "stations k1 and rack")
-        tester = TestAgent(session)
+        procs.wait_until(lambda poll_s: alive(session, CELL, ["k1", "rack"], poll_s), 30, "stations k1 and rack")
+        tester = TestAgent(session, CELL)
         wait_for_roles(session, CELL, [(ROLE, "tester")], 10)
 
         # the PLC publishes its image and its health; the agent perceives its inputs
@@ -132,14 +73,6 @@ def test_stations_run_their_plc_and_talk_to_other_agents(procs, router) -> None:
         tester.host.shutdown()
         assert procs.stop("k1") == 0
     assert "Traceback" not in procs.output("k1")
-
-
-def _alive(session: zenoh.Session, names: list[str], poll_s: float) -> bool:
-    try:
-        wait_for_roles(session, CELL, [(ROLE, n) for n in names], poll_s)
-        return True
-    except Exception:  # noqa: BLE001 - not yet
-        return False
 
 
 @pytest.mark.parametrize("args, code, text", [
