@@ -10,7 +10,8 @@
     cell/<c>/geometry/audit            every served query with its reply (GeometryAudit)
     cell/<c>/rfid/<reader>             tag events (RfidEvent)
     cell/<c>/orders                    production orders (Order)
-    cell/<c>/transfer/<what>           the transfer system
+    cell/<c>/transfer/state            the transfer system: the pallet carrier's place, gates (TransferState)
+    cell/<c>/transfer/stop/<stop>      a stop as its station's PLC drives it: call, release (TransferStop)
     cell/<c>/probe/<name>              test and benchmark traffic (Probe)
     cell/<c>/@alive/<role>/<name>      presence (liveliness tokens; `**` does not match `@` segments)
 """
@@ -87,8 +88,18 @@ def orders(cell: str) -> str:
 
 
 def transfer(cell: str, what: str) -> str:
-    """The transfer system's keys (e.g. `carrier`, `command`)."""
+    """The transfer system's keys (`state`, `stop/<stop>`)."""
     return f"{root(cell)}/transfer/{what}"
+
+
+def transfer_state(cell: str) -> str:
+    """The transfer system's state: where the pallet carrier is, the gates."""
+    return transfer(cell, "state")
+
+
+def transfer_stop(cell: str, stop: str) -> str:
+    """One stop of the transfer line, as its station's PLC drives it."""
+    return transfer(cell, f"stop/{stop}")
 
 
 def probe(cell: str, name: str) -> str:

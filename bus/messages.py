@@ -81,6 +81,31 @@ class RfidEvent:
     present: bool = True
 
 
+@message("TransferStop", 1)
+@dataclass(frozen=True, slots=True)
+class TransferStop:
+    """A stop of the transfer line as its station's PLC drives it: the pallet called here, released from here."""
+
+    stop: str
+    call: bool = False
+    release: bool = False
+
+
+@message("TransferState", 1)
+@dataclass(frozen=True, slots=True)
+class TransferState:
+    """The transfer system: where the pallet carrier is, whether and where it moves, which gates are open."""
+
+    carrier: str
+    at: str = ""                       # the stop it stands at ("" while moving or between stops)
+    position_m: float = 0.0            # along the line
+    moving: bool = False
+    target: str = ""                   # the stop it moves to
+    released: tuple[str, ...] = ()     # stops whose gate is open
+    calls: tuple[str, ...] = ()        # stops that call the pallet, first caller first
+    blocked: str = ""                  # why it cannot move now ("" when it can)
+
+
 @message("Order", 1)
 @dataclass(frozen=True, slots=True)
 class Order:

@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "agents": ("geobdi.commands.agents", "run or check AgentSpeak programs; print the §4 encapsulation"),
     "geometry": ("geobdi.commands.geometry", "run the geometry server (INT queries)"),
     "station": ("geobdi.commands.station", "run one station: its agent, its simulated PLC, its bus adapter"),
+    "transfer": ("geobdi.commands.transfer", "run the transfer system: the conveyor between the stations' stop gates"),
     "inspect": ("geobdi.commands.inspect", "show a running agent's beliefs, events, intentions and PLC image"),
     "query": ("geobdi.commands.query", "ask the geometry server a geometric predicate"),
 }

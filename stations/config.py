@@ -40,12 +40,16 @@ from stations.plc.interlocks import Interlock, parse_condition
 from stations.plc.percepts import TRIPPED
 from stations.plc.tags import TagSpec
 from stations.reader import Reader, read_toml, show
+from stations.transfer import TransferConfig, parse_transfer
+
+TRANSFER = "transfer"
+"""`[stations.transfer]` configures the transfer system, equipment without an agent, not a station."""
 
 _NAME = re.compile(r"^[a-z][A-Za-z0-9_]*$")
 SETTINGS = {"scan_period_ms": DEFAULT_SCAN_PERIOD_MS, "watchdog_ms": DEFAULT_WATCHDOG_MS,
             "publish_every_s": DEFAULT_PUBLISH_EVERY_S, "geometry_timeout_s": 5.0, "act_timeout_s": 120.0}
 STATION_KEYS = ("program", "tags", "devices", "interlocks", *SETTINGS)
-TAG_KEYS = ("io", "type", "init", "safe", "deadband", "percept", "unit", "min", "max")
+TAG_KEYS = ("io", "type", "init", "safe", "deadband", "percept", "unit", "min", "max", "parse")
 RESERVED_TAGS = (TRIPPED,)
 
 
@@ -62,10 +66,11 @@ class StationConfig:
 
 @dataclass(frozen=True, slots=True)
 class StationsConfig:
-    """Every station a cell config declares."""
+    """Every station a cell config declares, and its transfer line (`[stations.transfer]`, no agent)."""
 
     path: str
     stations: Mapping[str, StationConfig]
+    transfer: TransferConfig | None = None
 
     def station(self, name: str) -> StationConfig:
         """The station called `name`, or a ConfigError naming the file and the stations it has."""
@@ -90,8 +95,12 @@ def parse_stations_config(data: dict[str, Any], path: str, base_dir: Path) -> St
         if key in SETTINGS:
             defaults[key] = _setting(r, key, value, f"stations.{key}")
     stations: dict[str, StationConfig] = {}
+    transfer = None
     for name, value in table.items():
         if name in SETTINGS:
+            continue
+        if name == TRANSFER:
+            transfer = parse_transfer(r, value, f"stations.{name}")
             continue
         key = f"stations.{name}"
         if not isinstance(value, dict):
@@ -100,7 +109,7 @@ def parse_stations_config(data: dict[str, Any], path: str, base_dir: Path) -> St
         if not _NAME.match(name):
             raise r.fail(key, "a station name is an agent name: a lower-case letter, then letters, digits or _")
         stations[name] = _parse_station(r, name, value, key, defaults, base_dir)
-    return StationsConfig(path, stations)
+    return StationsConfig(path, stations, transfer)
 
 
 def _setting(r: Reader, name: str, value: Any, key: str) -> float:
@@ -147,11 +156,13 @@ def _parse_tags(r: Reader, value: Any, key: str) -> dict[str, TagSpec]:
             raise r.fail(tkey, f"{name} is reserved (the PLC's own percept)")
         t = r.table(t, tkey, TAG_KEYS)
         io = r.choice(t.get("io"), f"{tkey}.io", ("in", "out"))
-        kind = r.choice(t.get("type", "bool"), f"{tkey}.type", ("bool", "real"))
+        kind = r.choice(t.get("type", "bool"), f"{tkey}.type", ("bool", "real", "text"))
         lo = r.number(t.get("min", -math.inf), f"{tkey}.min") if "min" in t else -math.inf
         hi = r.number(t.get("max", math.inf), f"{tkey}.max") if "max" in t else math.inf
-        if kind == "bool" and ("min" in t or "max" in t or "deadband" in t or "unit" in t):
+        if kind != "real" and ("min" in t or "max" in t or "deadband" in t or "unit" in t):
             raise r.fail(tkey, "min, max, deadband and unit are for analog (type = \"real\") tags")
+        if kind != "text" and "parse" in t:
+            raise r.fail(f"{tkey}.parse", "parse is for text (type = \"text\") tags")
         if lo > hi:
             raise r.fail(f"{tkey}.min", f"min {lo:g} is above max {hi:g}")
 
@@ -160,12 +171,16 @@ def _parse_tags(r: Reader, value: Any, key: str) -> dict[str, TagSpec]:
             fkey = f"{tkey}.{field}"
             if kind == "bool":
                 return r.boolean(v, fkey)
+            if kind == "text":
+                if not isinstance(v, str):
+                    raise r.fail(fkey, f"expected a string, got {show(v)}")
+                return v
             v = r.number(v, fkey)
             if not lo <= v <= hi:
                 raise r.fail(fkey, f"{v:g} is outside min .. max ({lo:g} .. {hi:g})")
             return v
 
-        init = value_of("init", False if kind == "bool" else max(lo, min(0.0, hi)))
+        init = value_of("init", False if kind == "bool" else "" if kind == "text" else max(lo, min(0.0, hi)))
         safe = None
         if "safe" in t:
             if io != "out":
@@ -176,7 +191,8 @@ def _parse_tags(r: Reader, value: Any, key: str) -> dict[str, TagSpec]:
         if percept and io == "out":
             raise r.fail(f"{tkey}.percept", "outputs are not perceived (the agent sets them)")
         unit = r.string(t["unit"], f"{tkey}.unit") if "unit" in t else ""
-        tags[name] = TagSpec(name, io, kind, init, safe, deadband, percept, unit, lo, hi)
+        parse = r.boolean(t.get("parse", False), f"{tkey}.parse")
+        tags[name] = TagSpec(name, io, kind, init, safe, deadband, percept, unit, lo, hi, parse)
     return tags
 
 
@@ -199,7 +215,8 @@ def _parse_interlocks(r: Reader, value: Any, key: str, tags: Mapping[str, TagSpe
         refused = None
         if "value" in t:
             refused = (r.boolean(t["value"], f"{ikey}.value") if spec.type == "bool"
-                       else r.number(t["value"], f"{ikey}.value"))
+                       else r.number(t["value"], f"{ikey}.value") if spec.type == "real"
+                       else _text(r, t["value"], f"{ikey}.value"))
         conditions = []
         for j, text in enumerate(r.strings(t.get("when", []), f"{ikey}.when")):
             try:
@@ -208,3 +225,9 @@ def _parse_interlocks(r: Reader, value: Any, key: str, tags: Mapping[str, TagSpe
                 raise r.fail(f"{ikey}.when[{j}]", str(exc)) from None
         out.append(Interlock(name, output, refused, tuple(conditions)))
     return tuple(out)
+
+
+def _text(r: Reader, value: Any, key: str) -> str:
+    if not isinstance(value, str):
+        raise r.fail(key, f"expected a string, got {show(value)}")
+    return value

@@ -44,6 +44,10 @@ CASES: list[tuple[list[str], str]] = [
     (["status", "--timeout", "x"], "expected a number, got 'x'"),
     (["status", "--connect", "{dead}"], "cannot reach the bus at {dead}: no router answers"),
     (["status", "--mode", "peer", "--listen", HELD], "cannot listen on {held_endpoint}: address already in use"),
+    # transfer
+    (["transfer", "--speed", "0"], "argument --speed"),
+    (["transfer", "--config", "/nonexistent/cell.toml"], "no such file"),
+    (["transfer", "--config", TEXT], "not valid TOML"),
     # router
     (["router", "--listen", "tcp/127.0.0.1"], "expected tcp/HOST:PORT"),
     (["router", "--name", "a/b"], "bad name 'a/b'"),

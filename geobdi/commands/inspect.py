@@ -121,4 +121,6 @@ def _text(mind) -> str:
 def _value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
+    if isinstance(v, str):
+        return v or '""'   # an empty text signal
     return f"{v:g}" if isinstance(v, float) else str(v)

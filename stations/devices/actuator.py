@@ -14,6 +14,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from stations.devices.spec import tag_ref
+from stations.plc.device import DeviceModel
 from stations.plc.tags import TagSpec, Value
 from stations.reader import Reader
 
@@ -36,18 +38,7 @@ def parse_spec(r: Reader, table: dict[str, Any], key: str, station: str, name: s
     r.table(table, key, ["model", "output", "on", "off", "fault", "commands", "travel_ms", "timeout_ms"])
 
     def tag(field: str, io: str, required: bool) -> str | None:
-        if field not in table:
-            if required:
-                raise r.fail(f"{key}.{field}", f"missing (the digital {'output' if io == 'out' else 'input'} tag)")
-            return None
-        t = r.string(table[field], f"{key}.{field}")
-        spec = tags.get(t)
-        if spec is None:
-            raise r.fail(f"{key}.{field}", f"no tag {t!r} in stations.{station}.tags")
-        if spec.io != io or spec.type != "bool":
-            raise r.fail(f"{key}.{field}", f"{t} must be a digital {'output' if io == 'out' else 'input'} "
-                                           f"(it is a {spec.type} {spec.io}put)")
-        return t
+        return tag_ref(r, table, key, field, tags, station, io, "bool", required)
 
     output = tag("output", "out", True)
     on, off, fault = tag("on", "in", False), tag("off", "in", False), tag("fault", "in", False)
@@ -66,35 +57,55 @@ def parse_spec(r: Reader, table: dict[str, Any], key: str, station: str, name: s
     return ActuatorSpec(name, output, on, off, fault, dict(commands), travel, timeout)
 
 
-class Actuator:
+class Travel:
+    """A mechanism driven by one digital output between two ends: position 0 (off end) to 1 (on end) in travel_ms."""
+
+    def __init__(self, travel_ms: float, on: bool) -> None:
+        self._travel_ns = travel_ms * 1e6
+        self.position = 1.0 if on else 0.0
+        self._last_ns: int | None = None
+
+    def advance(self, drive_on: bool, sim_ns: int) -> None:
+        """Move towards the end the output drives it to, for the simulated time since the last call."""
+        last, self._last_ns = self._last_ns, sim_ns
+        if last is not None and sim_ns > last:
+            step = (sim_ns - last) / self._travel_ns
+            self.position = min(1.0, self.position + step) if drive_on else max(0.0, self.position - step)
+
+    @property
+    def at_on(self) -> bool:
+        return self.position >= 1.0
+
+    @property
+    def at_off(self) -> bool:
+        return self.position <= 0.0
+
+
+class Actuator(DeviceModel):
     """The simulated actuator; its position runs from 0 (the `off` end) to 1 (the `on` end)."""
 
-    def __init__(self, spec: ActuatorSpec, tags: Mapping[str, TagSpec]) -> None:
+    def __init__(self, spec: ActuatorSpec, tags: Mapping[str, TagSpec], field: object = None) -> None:
         self.spec = spec
         self.name = spec.name
         self.timeout_ns = int(spec.timeout_ms * 1e6)
-        self._travel_ns = spec.travel_ms * 1e6
-        self.position = 1.0 if tags[spec.output].init else 0.0
-        self._last_ns: int | None = None
+        self.travel = Travel(spec.travel_ms, bool(tags[spec.output].init))
+
+    @property
+    def position(self) -> float:
+        return self.travel.position
 
     def commands(self) -> tuple[str, ...]:
         return tuple(self.spec.commands)
 
-    def command_outputs(self, command: str) -> dict[str, Value]:
+    def _outputs(self, command: str) -> dict[str, Value]:
         return {self.spec.output: self.spec.commands[command]}
 
     def simulate(self, outputs: Mapping[str, Value], field: dict[str, Value], sim_ns: int) -> None:
-        last, self._last_ns = self._last_ns, sim_ns
-        if last is not None and sim_ns > last:
-            step = (sim_ns - last) / self._travel_ns
-            if outputs[self.spec.output]:
-                self.position = min(1.0, self.position + step)
-            else:
-                self.position = max(0.0, self.position - step)
+        self.travel.advance(bool(outputs[self.spec.output]), sim_ns)
         if self.spec.on:
-            field[self.spec.on] = self.position >= 1.0
+            field[self.spec.on] = self.travel.at_on
         if self.spec.off:
-            field[self.spec.off] = self.position <= 0.0
+            field[self.spec.off] = self.travel.at_off
 
     def progress(self, command: str, inputs: Mapping[str, Value]) -> str:
         s = self.spec

@@ -37,6 +37,17 @@ class UnknownDevice(PlcError):
         super().__init__(f"PLC {station}: no {what} (known: {', '.join(known) or 'none'})")
 
 
+class BadCommand(PlcError):
+    """A device command with arguments the device cannot take (or that make no sense now)."""
+
+    def __init__(self, station: str, device: str, command: str, problem: str) -> None:
+        self.station = station
+        self.device = device
+        self.command = command
+        self.problem = problem
+        super().__init__(f"PLC {station}: {device} cannot {command}: {problem}")
+
+
 class InterlockRefused(PlcError):
     """An interlock refused an output, whatever the agent asked."""
 

@@ -1,8 +1,8 @@
 """Interlocks: named rules that refuse an output while a condition over the I/O image holds.
 
 An interlock `{name, output, value, when}` refuses setting `output` to `value` (any value when it is
-not given) while every condition of `when` holds. A condition is `tag` (a digital tag is on),
-`not tag`, or `tag OP number` with OP one of `< <= > >= == !=` (an analog tag). Interlocks are the
+not given) while every condition of `when` holds. A condition is `tag` (a digital tag is on, a text
+tag is not empty), `not tag`, or `tag OP number` with OP one of `< <= > >= == !=` (an analog tag). Interlocks are the
 PLC's, not the agent's: they hold whatever the agent asks.
 """
 
@@ -55,13 +55,13 @@ def parse_condition(text: str, tags: Mapping[str, TagSpec]) -> Condition:
     if spec is None:
         raise ValueError(f"no tag {tag!r} (tags: {', '.join(tags) or 'none'})")
     if m["op"] is None:
-        if spec.type != "bool":
+        if spec.type == "real":
             raise ValueError(f"{tag} is analog: compare it with a number ({tag} > 1.5)")
         return Condition(tag, "off" if m["not"] else "on")
     if m["not"]:
         raise ValueError(f"write the comparison the other way instead of 'not' ({text!r})")
     if spec.type != "real":
-        raise ValueError(f"{tag} is digital: write '{tag}' or 'not {tag}'")
+        raise ValueError(f"{tag} is {'digital' if spec.type == 'bool' else 'text'}: write '{tag}' or 'not {tag}'")
     return Condition(tag, m["op"], float(m["num"]))
 
 

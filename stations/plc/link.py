@@ -202,9 +202,9 @@ class PlcLink:
         """Write an output (done at the PLC scan that wrote it)."""
         return self._request("set", tag, value)
 
-    def command(self, device: str, command: str) -> Future:
+    def command(self, device: str, command: str, args: tuple[str, ...] = ()) -> Future:
         """Give a device a command (done when the device reports done)."""
-        return self._request("command", device, command)
+        return self._request("command", device, command, list(args))
 
     def reset(self) -> Future:
         """Clear a watchdog trip."""

@@ -23,20 +23,27 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import Future
 from pathlib import Path
 from typing import Any
 
-from bus import keys
+import zenoh
+
+from bus import codec, keys
 from bus.config import BusOptions
-from bus.errors import BusError, GeobdiError
+from bus.errors import BusError, DecodeError, GeobdiError
+from bus.messages import GeometryAudit
 from bus.session import Bus, open_session
+from geometry_server.client import GeometryClient
 from stations.clock import Clock, SimClock
 from stations.config import StationConfig, load_stations_config
 from stations.devices import build_devices
 from stations.outbox import Outbox
+from stations.plc.field import Catalog, Field, read_catalog
 from stations.plc.pipe import Pipe, PipeError
 from stations.plc.scan import Plc, PlcSnapshot
+from stations.plc.world import CHANGES, WorldView
 
 log = logging.getLogger(__name__)
 
@@ -61,8 +68,8 @@ class PlcController:
     safe, publishes that, and stops.
     """
 
-    def __init__(self, config: StationConfig, bus: Bus, pipe: Pipe, clock: Clock,
-                 devices: dict[str, Any] | None = None) -> None:
+    def __init__(self, config: StationConfig, bus: Bus, pipe: Pipe, clock: Clock, *,
+                 catalog: Catalog | None = None) -> None:
         self.config = config
         self.name = config.name
         self.bus = bus
@@ -72,9 +79,14 @@ class PlcController:
                       "status": keys.plc_status(cell, self.name)}
         self.outbox = Outbox(bus.put, f"{self.name}-plc")
         self._to_agent = Outbox(self._send, f"{self.name}-pipe")
+        self.geometry = GeometryClient(bus, requester=f"{self.name}-plc")
+        self.world = WorldView(self.geometry.ask_async)
+        self._subs: list[zenoh.Subscriber] = []
+        self.field = Field(self.name, cell, self.world, self.geometry.ask_async, self._publish_field,
+                           self._subscribe, catalog or Catalog())
         pc = config.plc
-        self.plc = Plc(pc, clock, devices if devices is not None else build_devices(pc.devices, pc.tags),
-                       publish=self._publish, on_inputs=self._on_inputs, on_scan=self._on_scan)
+        self.plc = Plc(pc, clock, build_devices(pc.devices, pc.tags, self.field), publish=self._publish,
+                       on_inputs=self._on_inputs, on_scan=self._on_scan, sensors=self.world)
         self._last_state: tuple | None = None
         self._last_snap_ns = 0
         self._ended = threading.Event()
@@ -95,10 +107,34 @@ class PlcController:
         else:
             self.outbox.post_latest(self._keys[kind], message)
 
+    def _publish_field(self, key: str, message: object, latest: bool = True) -> None:
+        if latest:
+            self.outbox.post_latest(key, message)
+        else:
+            self.outbox.post(key, message)
+
+    def _subscribe(self, key: str, callback: Callable[[Any], None]) -> None:
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                env = codec.decode(str(sample.key_expr), sample.payload.to_bytes(), str(sample.encoding))
+            except DecodeError as exc:
+                log.warning("PLC %s: %s", self.name, exc)
+                return
+            callback(env.message)
+
+        self._subs.append(self.bus.session.declare_subscriber(key, on_sample))
+
+    def _on_audit(self, message: Any) -> None:
+        # a world change served to anyone: the sensors that look at the world read it again
+        if isinstance(message, GeometryAudit) and isinstance(message.request, dict) \
+                and message.request.get("kind") in CHANGES:
+            self.world.changed()
+
     def _on_inputs(self, inputs: dict, tripped: bool) -> None:
         self._to_agent.post("pipe", {"t": "inputs", "inputs": inputs, "tripped": tripped})
 
     def _on_scan(self, snap: PlcSnapshot) -> None:
+        self.world.tick()
         state = (snap.inputs, snap.outputs, snap.forced, snap.tripped, snap.reason, snap.overruns, snap.running)
         now = time.monotonic_ns()
         if state != self._last_state or now - self._last_snap_ns >= SNAPSHOT_EVERY_NS:
@@ -137,7 +173,7 @@ class PlcController:
             if kind == "set":
                 fut = plc.set_output(args[0], args[1])
             elif kind == "command":
-                fut = plc.command(args[0], args[1])
+                fut = plc.command(args[0], args[1], tuple(args[2]) if len(args) > 2 else ())
             elif kind == "reset":
                 fut = plc.reset()
             elif kind == "force":
@@ -163,6 +199,10 @@ class PlcController:
         """Start publishing, scanning and reading the pipe; tell the agent side `ready`."""
         self.outbox.setup()
         self._to_agent.setup()
+        if self._uses_world():
+            self._subscribe(keys.geometry_audit(self.bus.cell), self._on_audit)
+        else:
+            self.world.tick = lambda: None   # nothing here looks at the world: ask the geometry server nothing
         inputs, tripped = self.plc.perceived()
         self._to_agent.post("pipe", {"t": "ready", "snapshot": self.plc.snapshot().as_dict(), "inputs": inputs,
                                      "tripped": tripped})
@@ -191,8 +231,17 @@ class PlcController:
             log.warning("PLC %s: could not drive the outputs safe: %s", self.name, exc)
         self.outbox.flush(TRIP_WAIT_S)
         self.plc.shutdown()
+        for sub in self._subs:
+            try:
+                sub.undeclare()
+            except zenoh.ZError:
+                pass
+        self.geometry.close()
         self.outbox.shutdown()
         self._to_agent.shutdown(0.5)
+
+    def _uses_world(self) -> bool:
+        return any(getattr(d, "uses_world", False) for d in self.plc.devices.values())
 
 
 def bus_options_text(options: BusOptions) -> str:
@@ -241,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     with session:
         bus = Bus(session, _bus_options(args.bus).cell)
-        controller = PlcController(config, bus, pipe, SimClock(args.speed))
+        controller = PlcController(config, bus, pipe, SimClock(args.speed), catalog=read_catalog(args.config))
         controller_box.append(controller)
         if early_stop.is_set():
             controller.end("signal")

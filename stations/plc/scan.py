@@ -22,14 +22,14 @@ import threading
 from collections import deque
 from collections.abc import Callable, Mapping
 from concurrent.futures import Future
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 from bus.messages import PlcImage, PlcStatus
 from stations.clock import Clock
 from stations.plc.config import PlcConfig
 from stations.plc.device import Device
-from stations.plc.errors import (BadTagValue, CommandAborted, DeviceFault, DeviceTimeout, InterlockRefused,
+from stations.plc.errors import (BadCommand, BadTagValue, CommandAborted, DeviceFault, DeviceTimeout, InterlockRefused,
                                  PlcError, UnknownDevice, UnknownTag, WatchdogTripped)
 from stations.plc.interlocks import first_refusal
 from stations.plc.tags import Value, coerce
@@ -54,25 +54,49 @@ class PlcSnapshot:
     reason: str
     overruns: int
     running: dict[str, str]          # device -> the command it is carrying out
+    devices: dict[str, dict[str, Any]] = field(default_factory=dict)   # device -> what it holds (a tool, a part)
 
     def as_dict(self) -> dict[str, Any]:
         """Plain data (the mind's `plc` map; what the PLC process sends its agent)."""
         return {"station": self.station, "scan": self.scan, "inputs": self.inputs, "outputs": self.outputs,
                 "forced": self.forced, "tripped": self.tripped, "reason": self.reason, "overruns": self.overruns,
-                "running": self.running}
+                "running": self.running, "devices": self.devices}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> PlcSnapshot:
         return cls(d["station"], d["scan"], dict(d["inputs"]), dict(d["outputs"]), dict(d["forced"]),
-                   bool(d["tripped"]), d["reason"], d["overruns"], dict(d["running"]))
+                   bool(d["tripped"]), d["reason"], d["overruns"], dict(d["running"]), dict(d.get("devices", {})))
 
 
 @dataclass
 class _Running:
     device: Device
     command: str
+    args: tuple[str, ...]
     future: Future
     deadline_sim_ns: int
+
+    @property
+    def text(self) -> str:
+        return f"{self.command}({','.join(self.args)})" if self.args else self.command
+
+
+class Sensors(Protocol):
+    """Field readings that come from elsewhere (the geometry server's world) and can be asked afresh."""
+
+    def refresh(self) -> int:
+        """Ask for a fresh reading; a ticket for fresh()."""
+
+    def fresh(self, ticket: int) -> bool:
+        """Whether a reading asked for at or after `ticket` has arrived (or the asking has failed)."""
+
+
+FRESH_WAIT_NS = 500_000_000
+"""A request for an output that an interlock guards waits, on a PLC with sensors fed from the bus (the
+geometry server's world), for a reading taken after the request came — at most this long (real time),
+then it is checked on the newest reading there is. Such a sensor may lag the agent's own news by a few
+milliseconds (the arm has just left the fixture); an interlock must not judge on a reading older than
+the request, in either direction."""
 
 
 class Plc:
@@ -87,7 +111,7 @@ class Plc:
     def __init__(self, config: PlcConfig, clock: Clock, devices: Mapping[str, Device] | None = None, *,
                  publish: Callable[[str, Any], None] | None = None,
                  on_inputs: Callable[[dict[str, Value], bool], None] | None = None,
-                 on_scan: Callable[[PlcSnapshot], None] | None = None) -> None:
+                 on_scan: Callable[[PlcSnapshot], None] | None = None, sensors: Sensors | None = None) -> None:
         self.config = config
         self.station = config.station
         self._clock = clock
@@ -95,6 +119,9 @@ class Plc:
         self._publish = publish
         self._on_inputs = on_inputs
         self._on_scan = on_scan
+        self._sensors = sensors
+        self._held: list[tuple[str, tuple, Future, int, int]] = []   # waiting for fresh readings
+        self._guarded = frozenset(lock.output for lock in config.interlocks)
         self._failures: list[tuple[Future, PlcError]] = []
         self._period_ns = int(config.scan_period_ms * 1e6)
         self._publish_every_ns = int(config.publish_every_s * 1e9)
@@ -104,7 +131,7 @@ class Plc:
         self._outputs: dict[str, Value] = {t.name: t.init for t in config.outputs()}
         self._forced: dict[str, Value] = {}
         self._perceived: dict[str, Value] = {t.name: t.init for t in config.inputs() if t.percept}
-        self._requests: deque[tuple[str, tuple, Future]] = deque()
+        self._requests: deque[tuple[str, tuple, Future, bool]] = deque()
         self._running: dict[str, _Running] = {}
         self._heartbeat_ns: int | None = None
         self._reason = ""
@@ -136,14 +163,15 @@ class Plc:
             return _failed(exc)
         return self._request("set", (tag, v))
 
-    def command(self, device: str, command: str) -> Future:
-        """Give a device a command; done when the device reports it done, failed on fault or time-out."""
+    def command(self, device: str, command: str, args: tuple[str, ...] = ()) -> Future:
+        """Give a device a command (with arguments: `lock(gr3)`); done when the device reports it done, failed
+        on a bad argument, an interlock, a fault or a time-out."""
         d = self.devices.get(device)
         if d is None:
             return _failed(UnknownDevice(self.station, f"device {device!r}", tuple(self.devices)))
         if command not in d.commands():
             return _failed(UnknownDevice(self.station, f"command {command!r} of {device}", d.commands()))
-        return self._request("command", (device, command))
+        return self._request("command", (device, command, tuple(args)))
 
     def force(self, tag: str, value: object | None) -> Future:
         """Force an input to `value` whatever the field says (None releases the force), as a PLC's I/O forcing."""
@@ -173,7 +201,7 @@ class Plc:
     def _request(self, kind: str, args: tuple) -> Future:
         fut: Future = Future()
         fut.set_running_or_notify_cancel()
-        self._requests.append((kind, args, fut))
+        self._requests.append((kind, args, fut, False))
         return fut
 
     # ------------------------------------------------------------------------------------------
@@ -183,6 +211,13 @@ class Plc:
         clock = self._clock
         sim = clock.sim_ns()
         now = clock.monotonic_ns()
+        # refused requests whose fresh readings have come (taken before the physics reads them)
+        held = self._held
+        due = []
+        if held:
+            sensors = self._sensors
+            due = [h for h in held if now >= h[4] or (sensors is not None and sensors.fresh(h[3]))]
+            self._held = [h for h in held if h not in due]
         # the field: physics under the outputs written last scan
         for d in self.devices.values():
             d.simulate(self._outputs, self._field, sim)
@@ -199,15 +234,20 @@ class Plc:
             self._trip(f"no heartbeat from the agent for {self.watchdog.starved_ns(now) / 1e6:.0f} ms "
                        f"(watchdog {self.config.watchdog_ms:g} ms)", outputs)
         requests = self._requests
+        for h in due:
+            requests.appendleft((h[0], h[1], h[2], True))
         while requests:
-            kind, args, fut = requests.popleft()
+            kind, args, fut, waited = requests.popleft()
+            if not waited and self._sensors is not None and self._guarded and self._wants_fresh(kind, args):
+                self._held.append((kind, args, fut, self._sensors.refresh(), now + FRESH_WAIT_NS))
+                continue
             try:
                 if kind == "set":
                     self._check_writable(args[0], args[1], inputs, outputs)
                     outputs[args[0]] = args[1]
                     written.append(fut)
                 elif kind == "command":
-                    self._start_command(args[0], args[1], fut, inputs, outputs, sim)
+                    self._start_command(args[0], args[1], args[2], fut, inputs, outputs, sim)
                 elif kind == "force":
                     tag, v = args
                     if v is None:
@@ -227,18 +267,24 @@ class Plc:
                     written.append(fut)
             except PlcError as exc:
                 self._fail(fut, exc)
+        # the devices' own logic
+        for d in self.devices.values():
+            d.logic(inputs, outputs)
         # running commands
         for name, run in list(self._running.items()):
             state = run.device.progress(run.command, inputs)
             if state == "done":
                 del self._running[name]
                 written.append(run.future)
+                run.device.end(run.command, "done")
             elif state == "fault":
                 del self._running[name]
-                self._fail(run.future, DeviceFault(self.station, name, run.command, run.device.fault_signal()))
+                self._fail(run.future, DeviceFault(self.station, name, run.text, run.device.fault_signal()))
+                run.device.end(run.command, "fault")
             elif sim > run.deadline_sim_ns:
                 del self._running[name]
-                self._fail(run.future, DeviceTimeout(self.station, name, run.command, run.device.timeout_ns / 1e6))
+                self._fail(run.future, DeviceTimeout(self.station, name, run.text, run.device.timeout_ns / 1e6))
+                run.device.end(run.command, "timeout")
         # write outputs
         if outputs != self._outputs:
             self._dirty["out"] = True
@@ -258,6 +304,18 @@ class Plc:
         if self._on_scan is not None:
             self._on_scan(self._snapshot)
 
+    def _wants_fresh(self, kind: str, args: tuple) -> bool:
+        """Whether the request writes an output some interlock guards."""
+        if kind == "set":
+            return args[0] in self._guarded
+        if kind == "command":
+            try:
+                writes = self.devices[args[0]].command_outputs(args[1], args[2])
+            except (KeyError, ValueError):
+                return False    # refused as it is, at once
+            return any(t in self._guarded for t in writes)
+        return False
+
     def _fail(self, fut: Future, exc: PlcError) -> None:
         self._failures.append((fut, exc))
 
@@ -268,16 +326,23 @@ class Plc:
         if lock is not None:
             raise InterlockRefused(self.station, lock.name, tag, value, lock.condition_text)
 
-    def _start_command(self, name: str, command: str, fut: Future, inputs: dict, outputs: dict, sim: int) -> None:
+    def _start_command(self, name: str, command: str, args: tuple[str, ...], fut: Future, inputs: dict,
+                       outputs: dict, sim: int) -> None:
         device = self.devices[name]
-        writes = device.command_outputs(command)
+        try:
+            writes = device.command_outputs(command, args)
+        except ValueError as exc:
+            raise BadCommand(self.station, name, command, str(exc)) from None
         for tag, value in writes.items():
             self._check_writable(tag, value, inputs, outputs)
+        run = _Running(device, command, args, fut, sim + device.timeout_ns)
         old = self._running.pop(name, None)
         if old is not None:
-            self._fail(old.future, CommandAborted(self.station, name, old.command, f"replaced by {command}"))
+            self._fail(old.future, CommandAborted(self.station, name, old.text, f"replaced by {run.text}"))
+            device.end(old.command, "aborted")
         outputs.update(writes)
-        self._running[name] = _Running(device, command, fut, sim + device.timeout_ns)
+        device.begin(command, args, sim)
+        self._running[name] = run
 
     def _trip(self, reason: str, outputs: dict, why: str = "the watchdog tripped", level: int = logging.WARNING) -> None:
         self._reason = reason
@@ -285,7 +350,8 @@ class Plc:
             if spec.safe is not None:
                 outputs[spec.name] = spec.safe
         for name, run in list(self._running.items()):
-            self._fail(run.future, CommandAborted(self.station, name, run.command, why))
+            self._fail(run.future, CommandAborted(self.station, name, run.text, why))
+            run.device.end(run.command, "aborted")
         self._running.clear()
         self._dirty["status"] = True
         self._inputs_changed = True  # the agent perceives the trip
@@ -309,7 +375,8 @@ class Plc:
                 self._on_inputs(dict(self._perceived), self.watchdog.tripped)
         self._snapshot = PlcSnapshot(self.station, self.scans, dict(self._inputs), dict(self._outputs),
                                      dict(self._forced), self.watchdog.tripped, self._reason, self.overruns,
-                                     {n: r.command for n, r in self._running.items()})
+                                     {n: r.text for n, r in self._running.items()},
+                                     {n: st for n, d in self.devices.items() if (st := d.state())})
         if self._publish is None:
             return
         every = self._publish_every_ns
@@ -387,6 +454,8 @@ class Plc:
 
     def setup(self) -> Plc:
         """Start scanning."""
+        for d in self.devices.values():
+            d.setup()
         self._thread = threading.Thread(target=self._run, name=f"plc-{self.station}", daemon=True)
         self._thread.start()
         return self

@@ -1,4 +1,8 @@
-"""Tags: the named digital (`bool`) and analog (`real`) signals of a station's I/O image."""
+"""Tags: the named digital (`bool`), analog (`real`) and text (`text`) signals of a station's I/O image.
+
+A text signal is what a PLC reads as a STRING: an RFID reader's EPC, a tool changer's tool code, a
+camera's result. Empty text is "nothing".
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,7 @@ from dataclasses import dataclass
 
 from stations.plc.errors import BadTagValue
 
-Value = bool | float
+Value = bool | float | str
 
 
 @dataclass(frozen=True, slots=True)
@@ -16,7 +20,7 @@ class TagSpec:
 
     name: str
     io: str                     # "in" (read from the field) or "out" (written by the PLC)
-    type: str                   # "bool" (digital) or "real" (analog)
+    type: str                   # "bool" (digital), "real" (analog) or "text"
     init: Value
     safe: Value | None = None   # outputs: what the watchdog drives it to; None holds the current value
     deadband: float = 0.0       # real inputs: the smallest change that makes a new percept
@@ -24,6 +28,7 @@ class TagSpec:
     unit: str = ""
     min: float = -math.inf      # real: the range it may take
     max: float = math.inf
+    parse: bool = False         # text inputs: perceived as the AgentSpeak term the text is (gr3, [a,b]), not a string
 
     @property
     def is_output(self) -> bool:
@@ -32,6 +37,10 @@ class TagSpec:
 
 def coerce(station: str, spec: TagSpec, value: object) -> Value:
     """`value` as the tag's type, or BadTagValue saying why not (a bool tag takes true/false or 1/0)."""
+    if spec.type == "text":
+        if isinstance(value, str):
+            return value
+        raise BadTagValue(station, spec.name, f"a text tag takes a string, not {value!r}")
     if spec.type == "bool":
         if isinstance(value, bool):
             return value

@@ -19,6 +19,7 @@ TESTER = """
 +!ask(R, Q) <- .send(R, askOne, Q, A); .print("answer ", A).
 +!tell(R, G) <- .send(R, achieve, G); .print("sent ", G).
 -!tell(R, G)[error_msg(M)] <- .print("failed: ", M).
++!teach(R, P) <- .send(R, tellHow, P); .print("taught ", R).
 """
 
 

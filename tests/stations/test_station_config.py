@@ -17,7 +17,10 @@ def test_the_default_cell_declares_six_stations() -> None:
     k1 = cfg.station("k1")
     assert k1.program == CONFIGS / "agents" / "k1.asl" and k1.plc.scan_period_ms == 10
     assert k1.plc.tags["drivesEnabled"].safe is False and k1.plc.tags["toolLock"].safe is None
-    assert [i.name for i in k1.plc.interlocks] == ["noDropInAir", "noUnlockHolding"]
+    assert [i.name for i in k1.plc.interlocks] == ["noDropInAir", "noUnlockHolding", "noDropTool"]
+    assert k1.plc.tags["toolId"].type == "text" and k1.plc.tags["toolId"].parse
+    assert [i.name for i in cfg.station("ws1").plc.interlocks] == ["noReleaseClamped", "noClampWithoutPallet"]
+    assert cfg.transfer is not None and dict(cfg.transfer.stops) == {"ws1": -0.70, "ws2": 0.70, "inspect": 0.95}
     assert cfg.station("inspect").plc.tags["forceN"].deadband == 0.5
     with pytest.raises(ConfigError, match=r"cell.toml: stations.k9: no such station \(declared: k1, k2, ws1"):
         cfg.station("k9")

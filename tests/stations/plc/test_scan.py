@@ -112,16 +112,16 @@ def test_a_device_fault_and_a_stuck_sensor_fail_the_command() -> None:
     nxt = scans(plc, 1, 0)
     fut = plc.command("gripper", "close")
     plc.force("gripperFault", True)
-    nxt = scans(plc, 1, nxt)
+    nxt = scans(plc, 2, nxt)                 # the fault input as read after the command began
     with pytest.raises(DeviceFault, match="device gripper reports a fault \\(gripperFault\\) during close"):
         fut.result(0)
     plc.force("gripperFault", None)
-    plc.force("toolLocked", False)           # the lock's feedback stuck off: lock never reports done
-    fut = plc.command("toolChanger", "lock")
+    plc.force("gripperOpen", False)          # the jaws' feedback stuck off: open never reports done
+    fut = plc.command("gripper", "open")
     nxt = scans(plc, 1, nxt)
-    assert rec.of("status")[-1].forced == {"toolLocked": False}
-    scans(plc, 110, nxt)                     # 1.1 s of real time = 11 s simulated > timeout_ms (1200 ms)
-    with pytest.raises(DeviceTimeout, match="toolChanger did not report lock done within 1200 ms"):
+    assert rec.of("status")[-1].forced == {"gripperOpen": False}
+    scans(plc, 510, nxt)                     # 5.1 s of real time = 51 s simulated > timeout_ms (5000 ms)
+    with pytest.raises(DeviceTimeout, match="gripper did not report open done within 5000 ms"):
         fut.result(0)
 
 
