@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "log": ("geobdi.commands.log", "inspect, print and recover MCAP recordings"),
     "status": ("geobdi.commands.status", "list the processes alive in the cell"),
     "demo": ("geobdi.commands.demo", "the main job on the default cell"),
+    "launch": ("geobdi.commands.launch", "launch the whole cell: router, recorder, geometry, transfer, six stations"),
     "agents": ("geobdi.commands.agents", "run or check AgentSpeak programs; print the §4 encapsulation"),
     "geometry": ("geobdi.commands.geometry", "run the geometry server (INT queries)"),
     "station": ("geobdi.commands.station", "run one station: its agent, its simulated PLC, its bus adapter"),

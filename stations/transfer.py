@@ -16,7 +16,8 @@ conveyor serves the first call whose stop is not where the pallet stands, once t
 — it stands between stops, or the gate of its stop is released — and carries it there at
 `speed_m_s`, putting it at its new place in the geometry server's world as it goes (`move_body`,
 so arms plan around the pallet where it is, and whatever stands on it moves with it). It publishes
-its `TransferState/1` on `cell/<c>/transfer/state` on every change and every second. A move the
+its `TransferState/1` on `cell/<c>/transfer/state` on every change and every second (and answers
+queries there with the state now). A move the
 geometry server refuses (an arm's motion in the way) holds the pallet where it was and is tried again.
 A stop whose station has gone silent for `STALE_S` counts as neither calling nor releasing.
 
@@ -235,6 +236,7 @@ class TransferProcess:
         self.conveyor = Conveyor(self.config, self.clock, self._move)
         self._outbox = Outbox(self.bus.put, "transfer")
         self._sub: zenoh.Subscriber | None = None
+        self._queryable: zenoh.Queryable | None = None
         self._token: zenoh.LivelinessToken | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -305,12 +307,30 @@ class TransferProcess:
         """Subscribe to the stops, start the line, declare presence (role `transfer`)."""
         self._outbox.setup()
         self._sub = self.bus.session.declare_subscriber(keys.transfer(self.bus.cell, "stop/*"), self._on_stop)
+        self._queryable = self.bus.session.declare_queryable(keys.transfer_state(self.bus.cell), self._on_query)
         self._thread = threading.Thread(target=self._run, name="transfer", daemon=True)
         self._thread.start()
         self._token = declare_presence(self.bus.session, self.bus.cell, ROLE, self.name)
         return self
 
+    def _on_query(self, query: zenoh.Query) -> None:
+        """`geobdi status` asks for the state now (between two publications)."""
+        key = keys.transfer_state(self.bus.cell)
+        state = self._last or self.conveyor.state()
+        try:
+            query.reply(key, self.bus.encode(key, state), encoding=codec.zenoh_encoding(state))
+        except zenoh.ZError as exc:
+            log.warning("transfer: could not answer a state query: %s", exc)
+        finally:
+            query.drop()
+
     def shutdown(self) -> None:
+        for q in (self._queryable,):
+            if q is not None:
+                try:
+                    q.undeclare()
+                except zenoh.ZError:
+                    pass
         if self._token is not None:
             try:
                 self._token.undeclare()

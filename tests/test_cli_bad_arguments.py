@@ -44,6 +44,14 @@ CASES: list[tuple[list[str], str]] = [
     (["status", "--timeout", "x"], "expected a number, got 'x'"),
     (["status", "--connect", "{dead}"], "cannot reach the bus at {dead}: no router answers"),
     (["status", "--mode", "peer", "--listen", HELD], "cannot listen on {held_endpoint}: address already in use"),
+    # launch
+    (["launch", "--speed", "0"], "argument --speed"),
+    (["launch", "--timeout", "0"], "argument --timeout"),
+    (["launch", "--record", DIR], "is a directory"),
+    (["launch", "--record", FILE], "exists: choose another --record"),
+    (["launch", "--record", "x.mcap", "--no-record"], "not allowed with argument"),
+    (["launch", "--scenario", "dance"], "argument --scenario: invalid choice: 'dance'"),
+    (["launch", "--config", TEXT], "not valid TOML"),
     # transfer
     (["transfer", "--speed", "0"], "argument --speed"),
     (["transfer", "--config", "/nonexistent/cell.toml"], "no such file"),
