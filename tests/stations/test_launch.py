@@ -73,3 +73,50 @@ def test_the_launched_cell_shows_in_status_and_inspect_and_a_dead_station_is_nam
     assert "launch: process logs kept in " in out
     gone, alive = psutil.wait_procs(everything, timeout=10)
     assert alive == []
+
+
+def test_the_fetch_tool_scenario_runs_end_to_end_and_the_recording_holds_the_cell(procs, tmp_path) -> None:
+    from collections import Counter
+
+    from bus.logfile import iter_records
+
+    cell = "fetch"
+    out = tmp_path / "fetch.mcap"
+    _, launch = _launched(procs, cell, "--scenario", "fetch-tool", "--record", str(out))
+    assert launch.proc.wait(120) == 0, procs.output("launch")
+    text = procs.output("launch")
+    assert "launch: scenario fetch-tool: k1 fetches a free pneumatic gripper from the rack" in text
+    assert "launch: scenario fetch-tool: done in " in text and "(k1 achieved fetchTool(pneumatic))" in text
+    assert "Traceback" not in text
+
+    records = list(iter_records(out))
+    count = Counter(r.key for r in records)
+    root = f"cell/{cell}"
+    stations = ("k1", "k2", "ws1", "ws2", "rack", "inspect")
+    assert all(count[f"{root}/agent/{s}/events"] > 0 for s in stations), count       # every agent's reasoning
+    assert all(count[f"{root}/plc/{s}/{d}"] > 0 for s in stations for d in ("in", "out", "status")), count
+    assert count[f"{root}/geometry/world"] > 0 and count[f"{root}/transfer/state"] > 0
+    data = [(r.key, r.data()) for r in records if r.key.startswith(root)]
+
+    def on(key: str) -> list:
+        return [d for k, d in data if k == f"{root}/{key}"]
+
+    # the geometry audit: k1's motions, its tool into slot5 and gr3 onto its flange, asked by its PLC
+    audit = on("geometry/audit")
+    changes = [(a["request"]["kind"], a["request"].get("params", {}), a["reply"]["ok"]) for a in audit
+               if a["request"]["kind"] in ("attach", "detach")]
+    assert ("detach", {"child": "gr5", "to": "slot5"}, True) in changes
+    assert ("attach", {"child": "gr3", "parent": "k1"}, True) in changes
+    acts = [a["request"]["args"] for a in audit if a["request"]["kind"] == "act" and a["reply"]["ok"]]
+    assert acts == [["k1", "curr", "slot5"], ["k1", "curr", "gr3"], ["k1", "curr", "home"]]
+    # k1 asked the rack, believed its new tool, perceived it, and said so to everyone
+    asked = [m["content"] for m in on("agent/rack/inbox") if m["performative"] == "askOne"]
+    assert asked == ["freeGripper(pneumatic,_)", "freeSlot(_)"]
+    told = [m for m in on("agent/rack/inbox") if m["performative"] == "tell"]
+    assert [m["content"] for m in told] == ["hasTool(k1,gr3)"]
+    k1 = [(e["kind"], e["literal"]) for e in on("agent/k1/events")]
+    assert ("+belief", "tool(gr3)[source(self)]") in k1 and ("+belief", "toolId(gr3)[source(percept)]") in k1
+    assert ("goal_achieved", "fetchTool(pneumatic)[source(launch)]") in k1
+    assert on("plc/k1/in")[-1]["signals"]["toolId"] == "gr3"
+    # the rack's reader in slot5 saw gr5 arrive
+    assert {"reader": "slot5", "slot": 5, "epc": "urn:epc:id:sgtin:4012345.066601.3", "present": True} in on("rfid/slot5")
