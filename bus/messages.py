@@ -68,6 +68,8 @@ class PlcStatus:
     tripped: bool = False      # the watchdog has driven the outputs safe (latched until a reset)
     reason: str = ""           # why it tripped
     forced: dict[str, Any] = field(default_factory=dict)
+    period_p50_ms: float = 0.0  # start-to-start scan intervals, over the last few thousand scans
+    period_p99_ms: float = 0.0
 
 
 @message("RfidEvent", 1)

@@ -411,8 +411,16 @@ class Plc:
             return PlcImage(self.station, self.scans, dict(self._inputs))
         if kind == "out":
             return PlcImage(self.station, self.scans, dict(self._outputs))
+        p50, p99 = self.period_percentiles_ms()
         return PlcStatus(self.station, self.scans, self.config.scan_period_ms, self.overruns,
-                         self.max_scan_ns / 1e3, self.watchdog.tripped, self._reason, dict(self._forced))
+                         self.max_scan_ns / 1e3, self.watchdog.tripped, self._reason, dict(self._forced), p50, p99)
+
+    def period_percentiles_ms(self) -> tuple[float, float]:
+        """p50 and p99 of the scan's start-to-start intervals kept (0 before two scans)."""
+        iv = sorted(self.intervals_ns)
+        if not iv:
+            return 0.0, 0.0
+        return round(iv[len(iv) // 2] / 1e6, 3), round(iv[min(len(iv) - 1, (len(iv) * 99) // 100)] / 1e6, 3)
 
     def perceived(self) -> tuple[dict[str, Value], bool]:
         """What the agent perceives now (scan thread; the station reads it once at start)."""
