@@ -61,7 +61,7 @@ def _pub(args: argparse.Namespace) -> int:
             watch = PresenceWatch(session, options.cell).setup()
             watch.wait_for(args.wait_for, timeout_s=30)
             watch.shutdown()
-        bus = Bus(session, options.cell)
+        bus = Bus(session, options.cell, mode=options.mode)
         bus.watch_link(f"probe {args.name}")
         dump: list[bytes] | None = [] if args.dump else None
         t0 = time.monotonic()
@@ -113,7 +113,7 @@ def _echo(args: argparse.Namespace) -> int:
         signal.signal(sig, lambda *_: stop.set())
     key = keys.probe(options.cell, args.name)
     with open_session(options) as session:
-        bus = Bus(session, options.cell)
+        bus = Bus(session, options.cell, mode=options.mode)
         reply_key = zenoh.KeyExpr(key)
         encoding = codec.zenoh_encoding(Probe)
         filler = "x" * max(0, args.size - 20)

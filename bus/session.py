@@ -83,9 +83,10 @@ class Bus:
     """One process's view of the bus: a session, its cell, and stamped, sequenced typed puts."""
 
     def __init__(self, session: zenoh.Session, cell: str,
-                 clock_ns: Callable[[], int] = time.time_ns) -> None:
+                 clock_ns: Callable[[], int] = time.time_ns, mode: str = "client") -> None:
         self.session = session
         self.cell = cell
+        self.mode = mode          # the session's Zenoh mode: a peer learns routes later than a client
         self._clock_ns = clock_ns
         self._publishers: dict[tuple[str, str], zenoh.Publisher] = {}
         self._seq: dict[str, int] = {}

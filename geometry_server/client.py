@@ -1,9 +1,10 @@
 """Asking the geometry server over Zenoh; imports only the bus (no OMPL, pinocchio or FCL), so agents can use it.
 
-Every request gets a `request_id` (`<requester>-<uuid4 hex>`, unless it has one). Before its first send
-a request waits (at most ROUTE_WAIT_S) until the querier has a route to a server's queryable: a fresh
-peer-mode session learns that route a few milliseconds after it opens, and a query sent before goes
-nowhere. When a query ends with no reply although a route was there (the server or the router went
+Every request gets a `request_id` (`<requester>-<uuid4 hex>`, unless it has one). A fresh client's
+request waits until the querier has a route to a server's queryable, for at most ROUTE_WAIT_S after the
+client began (CLIENT_ROUTE_WAIT_S in client mode, where the router tells the route in ~0.5 ms): a
+fresh peer-mode session learns that route a few milliseconds after it opens, and a query sent before
+goes nowhere. Later, a client that has no route fails at once with GeometryUnavailable. When a query ends with no reply although a route was there (the server or the router went
 away with it: Zenoh then ends the query at once), the client waits for the route to come back (a
 restarted server, a standby taking over, the router reconnecting) and sends the same request again,
 with the same id, at most MAX_ATTEMPTS times in all and within the request's one overall timeout. The
@@ -36,6 +37,7 @@ DEFAULT_TIMEOUT_S = 30.0
 ACT_TIMEOUT_S = 120.0
 MAX_ATTEMPTS = 4       # one send and up to three re-sends of a request whose reply was lost
 ROUTE_WAIT_S = 2.0     # the longest a send waits for a route to a server (a peer needs ~1-5 ms after opening);
+CLIENT_ROUTE_WAIT_S = 0.25  # the same in client mode, where the router tells the route in ~0.5 ms;
                        # also how long a re-send waits to see a lost server's route go before it just re-sends
 
 
@@ -58,6 +60,7 @@ class _Route:
         self.matching = False
         self.changes = 0
         self.listener: zenoh.MatchingListener | None = None
+        self.declared_at = time.monotonic()   # when the matching listener was declared
 
     def on_status(self, status: zenoh.MatchingStatus) -> None:
         with self._cond:
@@ -103,6 +106,7 @@ class GeometryClient:
                     q = self._bus.session.declare_querier(self._key, target=zenoh.QueryTarget.BEST_MATCHING,
                                                           timeout=timeout_s)
                     if self._route.listener is None:  # every querier of the key has the same matching status
+                        self._route.declared_at = time.monotonic()
                         self._route.listener = q.declare_matching_listener(self._route.on_status)
                         self._route.initial(q.matching_status.matching)
                     self._queriers[timeout_s] = q
@@ -217,7 +221,11 @@ class GeometryClient:
                          request.kind, attempt + 1)
             elif not route.matching:
                 # Zenoh routes a query only to queryables it knows: with none known, nothing would answer.
-                if not route.wait(lambda: route.matching, min(ROUTE_WAIT_S, deadline - time.monotonic())):
+                # Only a fresh client waits (its session learns routes just after it opens): one that has
+                # had no route for ROUTE_WAIT_S knows there is no server now, and fails at once.
+                fresh_s = ROUTE_WAIT_S if getattr(self._bus, "mode", "client") == "peer" else CLIENT_ROUTE_WAIT_S
+                window = route.declared_at + fresh_s - time.monotonic()
+                if not route.wait(lambda: route.matching, min(window, deadline - time.monotonic())):
                     raise GeometryUnavailable(key, attempt + 1)
                 querier = False  # time went by: the querier's fixed timeout would overrun the deadline
             matched = route.matching

@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
         except json.JSONDecodeError:
             params[key] = value
     with open_session(options) as session:
-        bus = Bus(session, options.cell)
+        bus = Bus(session, options.cell, mode=options.mode)
         reply = GeometryClient(bus, requester="cli").ask(
             GeometryRequest(kind, pred, tuple(args.args), "cli", params, request_id=args.request_id), args.timeout)
         bus.close()
