@@ -161,7 +161,7 @@ class Recorder:
             route = self._routes[(key, encoding, put)] = _Route(key, encoding, put)
         publish_ns, seq, source, raw = log_ns, 0, 0, route.foreign
         if route.presence:
-            role, name = keys.parse_alive(key) or ("", key)
+            role, name = _liveliness_names(key)
             data = codec.encode(Presence(role, name, put), stamp_ns=log_ns, seq=0)
         elif not put:
             data = codec.encode(Deleted(), stamp_ns=log_ns, seq=0)
@@ -314,12 +314,24 @@ class _Route:
         self.key = key
         self.encoding = encoding
         self.put = put
-        self.presence = keys.parse_alive(key) is not None
+        self.presence = _is_liveliness(key)
         media = codec.parse_encoding(encoding)[0]
         self.has_header = put and not self.presence and media == codec.MEDIA_TYPE
         self.foreign = put and not self.presence and media != codec.MEDIA_TYPE  # not msgpack: recorded raw
         self.channel = -1
         self.raw_channel = -1
+
+
+def _is_liveliness(key: str) -> bool:
+    """A key under `cell/<c>/@alive/`: presence tokens, and claims such as the geometry server's."""
+    parts = key.split("/", 3)
+    return len(parts) == 4 and parts[0] == "cell" and parts[2] == keys.ALIVE
+
+
+def _liveliness_names(key: str) -> tuple[str, str]:
+    """(role, name) of a liveliness key; the name keeps any further segments (`server/<zid>`)."""
+    parts = key.split("/", 4)
+    return (parts[3], parts[4]) if len(parts) == 5 else (parts[3] if len(parts) > 3 else "", "")
 
 
 def _schema_bytes(encoding: str) -> bytes:

@@ -67,7 +67,7 @@ def count_selected(path: Path, options: ReplayOptions) -> int:
     summary = info(path)
     if options.key_exprs or options.start_offset_s:
         return sum(1 for _ in selected_records(path, options, summary.start_ns))
-    return sum(ch.count for ch in summary.channels if options.include_presence or keys.parse_alive(ch.key) is None)
+    return sum(ch.count for ch in summary.channels if options.include_presence or ch.key.split("/")[2:3] != [keys.ALIVE])
 
 
 def any_selected(path: Path, options: ReplayOptions) -> bool:

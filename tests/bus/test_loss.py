@@ -63,6 +63,7 @@ def test_every_channel_carries_its_full_schema_and_the_file_passes_the_mcap_doct
     from bus.messages import AgentMessage, PlcImage
     with open_session(BusOptions(cell="test", connect=(router.endpoint,))) as s:
         token = s.liveliness().declare_token(keys.alive("test", "probe", "brief"))
+        claim = s.liveliness().declare_token("cell/test/@alive/geometry/server/5fc2")  # a deeper liveliness key
         bus = Bus(s, "test")
         bus.put(keys.agent_inbox("test", "k1"), AgentMessage("tell", "rack", "k1", "free(slot5)"))
         bus.put(keys.plc("test", "ws1", "in"), PlcImage("ws1", 1, {"clamp": True}))
@@ -72,6 +73,7 @@ def test_every_channel_carries_its_full_schema_and_the_file_passes_the_mcap_doct
         s.delete("cell/test/gone")
         time.sleep(0.3)
         token.undeclare()
+        claim.undeclare()
         _wait_present(router, "test", [("recorder", "recorder")])
         time.sleep(0.3)
         bus.close()
@@ -93,6 +95,8 @@ def test_every_channel_carries_its_full_schema_and_the_file_passes_the_mcap_doct
     # presence: put and delete share one channel, typed Presence/1
     (pres,) = by_topic["cell/test/@alive/probe/brief"]
     assert pres.message_encoding == "msgpack" and summary.schemas[pres.schema_id].name == "Presence/1"
+    (deep,) = by_topic["cell/test/@alive/geometry/server/5fc2"]
+    assert deep.metadata["presence"] == "true" and deep.metadata["raw"] == "false"
     # no channel without a message encoding; unknown and raw types are named
     assert all(ch.message_encoding for ch in summary.channels.values())
     assert summary.schemas[by_topic["cell/test/unknown"][0].schema_id].name == "Mystery/2"
