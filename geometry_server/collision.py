@@ -35,17 +35,19 @@ API (contract: /work/notes/geometry-interface.md):
     allow(a, b) / disallow(a, b) / allowed_pairs()
     set_arm_q(arm, q) / arm_q(arm) / arm_bodies(arm)
     is_valid(arm, q, ignore) / colliding_pairs(arm, q, ignore) / motion_valid(arm, q0, q1, resolution_rad, ignore)
-    validity_fn(arm, ignore, clear) / path_clear(arm, path, volumes, steps) / volumes_met(arm, q, volumes) / distance_to(arm, q, volume)
+    validity_fn(arm, ignore, clear) / path_clear(arm, path, volumes, steps, is_valid, resolution_rad, budget)
+    volumes_met(arm, q, volumes) / distance_to(arm, q, volume)
     posed_shapes(arm, states)                     the arm's coal geometries posed at many states (swept volumes)
     clone()
 """
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 from collections import OrderedDict
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -54,6 +56,8 @@ import numpy as np
 import pinocchio as pin
 
 from bus.errors import GeobdiError
+from geometry_server.budget import Budget
+from geometry_server.planner import coarse_to_fine
 from geometry_server.robots import Arm
 from geometry_server.shapes import Shape
 
@@ -62,6 +66,7 @@ __all__ = ["CollisionScene", "SceneError", "Shape", "motion_steps"]
 log = logging.getLogger(__name__)
 
 _MAX_CACHED_CHECKERS = 32
+_BUDGET_EVERY = 64  # states path_clear checks between two looks at the budget
 
 
 class SceneError(GeobdiError):
@@ -74,15 +79,26 @@ class SceneError(GeobdiError):
 
 
 class Volume(Protocol):
-    """A space an arm must keep out of (motion.SweptVolume): a coal broad-phase tree of its objects, the
-    callback that applies its security margin, and a bounding box (lo, hi) that contains it grown by that margin."""
+    """A space an arm must keep out of (motion.SweptVolume): its `stages` (coarse, exact), two coal broad-phase
+    trees — a probe clear of the coarse one (None: no such stage) is clear of the volume, else the exact one
+    decides —, its objects, the callback that applies its security margin, and a bounding box (lo, hi) that
+    contains it grown by that margin."""
 
-    tree: coal.BroadPhaseCollisionManager
+    stages: tuple[coal.BroadPhaseCollisionManager | None, coal.BroadPhaseCollisionManager]
     objects: Sequence[coal.CollisionObject]
     lo: np.ndarray
     hi: np.ndarray
 
     def callback(self) -> coal.CollisionCallBackDefault: ...
+
+
+_Stages = tuple[coal.BroadPhaseCollisionManager | None, coal.BroadPhaseCollisionManager, coal.CollisionCallBackDefault]
+
+
+def _stages(volume: Volume) -> _Stages:
+    """(coarse, exact, a callback of its own) of a volume, as _ArmChecker.clear_of takes it."""
+    coarse, exact = volume.stages
+    return coarse, exact, volume.callback()
 
 
 class Steps(Protocol):
@@ -341,7 +357,7 @@ class CollisionScene:
         scene = self
         ignore = frozenset(ignore)
         current = [scene._checker(arm, ignore)]
-        volumes = [(v.tree, v.callback()) for v in clear]  # own callbacks: this closure serves one thread
+        volumes = [_stages(v) for v in clear]  # own callbacks: this closure serves one thread
 
         def is_valid(q: np.ndarray) -> bool:
             chk = current[0]
@@ -351,32 +367,60 @@ class CollisionScene:
 
         return is_valid
 
-    def path_clear(self, arm: str, path: Sequence[np.ndarray], volumes: Sequence[Volume], steps: Steps) -> bool:
+    def path_clear(self, arm: str, path: Sequence[np.ndarray], volumes: Sequence[Volume], steps: Steps, *,
+                   is_valid: Callable[[np.ndarray], bool] | None = None, resolution_rad: float = 0.0,
+                   budget: Budget | None = None) -> bool:
         """The arm keeps out of every volume along the joint-space polyline `path`, checked at `steps(q0, q1)`
         equal steps per segment; a segment whose swept bounding box (the arm's bounding box at q0 grown by
-        how far any point can travel on it, steps.travel_m) misses a volume's box skips that volume."""
-        if not volumes:
+        how far any point can travel on it, steps.travel_m) misses a volume's box skips that volume.
+
+        With `is_valid`, also every state at most `resolution_rad` apart per joint passes it, as in
+        planner.path_valid (the arm against the cell). Both are checked in one pass, coarse to fine over the
+        whole path (planner.coarse_to_fine), level by level, the cell's states then the volumes': a path
+        blocked by either is refused after a few states, not after every state before the block. `budget`
+        is looked at every _BUDGET_EVERY states."""
+        if not volumes and is_valid is None:
             return True
         chk = self._checker(arm, frozenset())
-        vols = [(v.tree, v.callback(), v.lo, v.hi) for v in volumes]
+        vols = [(_stages(v), v.lo, v.hi) for v in volumes]
         q_first = np.asarray(path[0], dtype=float)
-        chk.pose(q_first)
-        if not chk.clear_of([(t, cb) for t, cb, _, _ in vols]):
+        if is_valid is not None and not is_valid(q_first):
             return False
+        chk.pose(q_first)
+        if vols and not chk.clear_of([st for st, _, _ in vols]):
+            return False
+        cell: list[tuple[np.ndarray, np.ndarray, int]] = []  # (q0, q1 - q0, steps) of every segment
+        near: list[tuple[np.ndarray, np.ndarray, int, list]] = []  # the same with the volumes it may meet
         for q0, q1 in zip(path, path[1:]):
             q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
+            if is_valid is not None:
+                cell.append((q0, q1 - q0, motion_steps(q0, q1, resolution_rad)))
+            if not vols:
+                continue
             grow = steps.travel_m(q0, q1)
             chk.pose(q0)
             lo, hi = chk.bounds()
             lo, hi = lo - grow, hi + grow
-            near = [(t, cb) for t, cb, vlo, vhi in vols if bool(np.all(lo <= vhi) and np.all(vlo <= hi))]
-            if not near:
-                continue
-            n = steps(q0, q1)
-            for i in range(1, n + 1):
-                chk.pose(q0 + (q1 - q0) * (i / n))
-                if not chk.clear_of(near):
+            met = [st for st, vlo, vhi in vols if bool(np.all(lo <= vhi) and np.all(vlo <= hi))]
+            if met:
+                near.append((q0, q1 - q0, steps(q0, q1), met))
+        cell_order = coarse_to_fine([n for _, _, n in cell])
+        near_order = coarse_to_fine([n for _, _, n, _ in near])
+        count = 0
+        for cell_level, near_level in itertools.zip_longest(cell_order, near_order, fillvalue=()):
+            for k, i in cell_level:
+                q0, dq, n = cell[k]
+                if not is_valid(q0 + dq * (i / n)):
                     return False
+            for k, i in near_level:
+                q0, dq, n, met = near[k]
+                chk.pose(q0 + dq * (i / n))
+                if not chk.clear_of(met):
+                    return False
+            count += len(cell_level) + len(near_level)
+            if budget is not None and count >= _BUDGET_EVERY:
+                budget.check("checking a path")
+                count = 0
         return True
 
     def distance_to(self, arm: str, q: np.ndarray, volume: Volume) -> float:
@@ -405,7 +449,7 @@ class CollisionScene:
         """The indices of the volumes the arm (its moving bodies) at q comes into, whatever else it touches."""
         chk = self._checker(arm, frozenset())
         chk.pose(np.asarray(q, dtype=float))
-        return [i for i, v in enumerate(volumes) if not chk.clear_of([(v.tree, v.callback())])]
+        return [i for i, v in enumerate(volumes) if not chk.clear_of([_stages(v)])]
 
     # ---- copying ----------------------------------------------------------------------------------
     def clone(self) -> CollisionScene:
@@ -584,13 +628,20 @@ class _ArmChecker:
         c = np.array([m.translation for m in self.gmove_data.oMg])
         return (c - self.move_radii[:, None]).min(axis=0), (c + self.move_radii[:, None]).max(axis=0)
 
-    def clear_of(self, volumes: Sequence[tuple[coal.BroadPhaseCollisionManager, coal.CollisionCallBackDefault]]) -> bool:
-        """The moving bodies as last posed (by check() or pose()) keep out of every volume. The base is not
-        checked: it does not move, and the other arm's own plan kept its clearance from it."""
-        for tree, cb in volumes:
-            cb.data.clear()
-            tree.collide(self.move_mgr, cb)
-            if cb.data.result.isCollision():
+    def clear_of(self, volumes: Sequence[_Stages]) -> bool:
+        """The moving bodies as last posed (by check() or pose()) keep out of every volume, given as
+        (coarse, exact, callback): clear of the coarse tree is clear, else the exact one decides. The base is
+        not checked: it does not move, and the other arm's own plan kept its clearance from it."""
+        for coarse, exact, cb in volumes:
+            data = cb.data
+            if coarse is not None:
+                data.clear()
+                coarse.collide(self.move_mgr, cb)
+                if not data.result.isCollision():
+                    continue
+            data.clear()
+            exact.collide(self.move_mgr, cb)
+            if data.result.isCollision():
                 return False
         return True
 

@@ -14,7 +14,7 @@ from geometry_server.budget import UNLIMITED, Budget, BudgetExceeded
 from geometry_server.config import PlannerSettings
 from geometry_server.facts import literal, split_annotation, substitute
 from geometry_server.motion import DenseSteps, SweptVolume, dense_steps
-from geometry_server.planner import PlannerOptions, PlanResult, Trajectory, path_valid, plan_motion, time_parameterise
+from geometry_server.planner import PlannerOptions, PlanResult, Trajectory, plan_motion, time_parameterise
 from geometry_server.smp import IkCache, QueryError, SmpGoal, Task, smp_goals
 from geometry_server.world import World
 
@@ -208,23 +208,26 @@ class Interface:
             cached = self._steps[arm] = (self.world.version, dense_steps(self.world, arm, fine))
         return cached[1]
 
-    def path_check(self, arm: str, ignore: frozenset[str] = frozenset()) -> Callable[[Sequence[np.ndarray]], bool] | None:
-        """path -> the path keeps out of the other arms' volumes, at dense_steps (planner.plan_motion's
-        `verify`); None with no other arm."""
+    def path_check(self, arm: str, ignore: frozenset[str] = frozenset()) -> Callable[[Sequence[np.ndarray]], bool]:
+        """path -> every state at the planner's dense resolution (resolution / verify_factor) is valid with
+        the objects in `ignore` absent, and the path keeps out of the other arms' volumes at dense_steps: one
+        coarse-to-fine pass (collision.CollisionScene.path_clear), planner.plan_motion's `recheck`."""
         volumes = self.volumes(arm, ignore)
-        if not volumes:
-            return None
-        steps, scene = self.dense_steps(arm), self.world.scene
-        return lambda path: scene.path_clear(arm, path, volumes, steps)
+        steps, scene, budget = self.dense_steps(arm), self.world.scene, self.budget
+        valid = self.validity(arm, ignore, volumes=False)
+        fine = self.options.resolution_rad / self.options.verify_factor
+        return lambda path: scene.path_clear(arm, path, volumes, steps, is_valid=valid, resolution_rad=fine,
+                                             budget=budget)
 
     # ---- validity with an obstacle "removed" ---------------------------------------------------------
-    def validity(self, arm: str, ignore: frozenset[str] = frozenset()) -> Callable[[np.ndarray], bool]:
-        """q -> valid for `arm`, with the objects in `ignore` (symbols) treated as absent."""
+    def validity(self, arm: str, ignore: frozenset[str] = frozenset(), *, volumes: bool = True) -> Callable[[np.ndarray], bool]:
+        """q -> valid for `arm`, with the objects in `ignore` (symbols) treated as absent: clear of the cell and,
+        with `volumes`, of the other arms' volumes (path_check checks those at its own density)."""
         w = self.world
         bodies: set[str] = set()
         for o in ignore:
             bodies.update([o] if o in w.arms else w.bodies_of(o))
-        return w.scene.validity_fn(arm, frozenset(bodies), clear=self.volumes(arm, ignore))
+        return w.scene.validity_fn(arm, frozenset(bodies), clear=self.volumes(arm, ignore) if volumes else ())
 
     def candidates(self, task: Task) -> set[str]:
         """Objects that may be named as obstructions: other arms (with what they carry) and free movable objects."""
@@ -266,7 +269,7 @@ class Interface:
     def _plan(self, task: Task, goals: Sequence[np.ndarray], ignore: frozenset[str], options: PlannerOptions) -> PlanResult:
         arm = self.world.arms[task.arm]
         return plan_motion(self.validity(task.arm, ignore), self.world.arm_q(task.arm), list(goals), arm.lower, arm.upper,
-                           options, verify=self.path_check(task.arm, ignore), budget=self.budget)
+                           options, budget=self.budget, recheck=self.path_check(task.arm, ignore))
 
     # ---- INT --------------------------------------------------------------------------------------
     def evaluate(self, task: Task) -> IntResult:
@@ -408,9 +411,7 @@ class Interface:
         return literal("obsSome", o, task.pred.name, *task.obs_args)
 
     def _path_valid_with_all(self, task: Task, path: Sequence[np.ndarray]) -> bool:
-        fine = self.options.resolution_rad / self.options.verify_factor
-        check = self.path_check(task.arm)
-        return path_valid(self.validity(task.arm), path, fine, self.budget) and (check is None or check(path))
+        return self.path_check(task.arm)(path)
 
     def _reason(self, task: Task, checks: Sequence[GoalCheck], plan: PlanResult | None, facts: list[str]) -> str:
         n = len(checks)

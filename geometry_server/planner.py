@@ -5,9 +5,9 @@ API (contract: /work/notes/geometry-interface.md):
                    interpolate_max_step_rad, range_rad, try_direct, verify_factor, max_verify_retries)
     PlanStatus: SOLVED, TIMEOUT, INVALID_START, NO_VALID_GOAL, UNVERIFIED
     PlanResult(status, path, planning_ms, reason, checks, goal_index)   .ok
-    plan_motion(is_valid, start, goals, lower, upper, options, verify, budget) -> PlanResult   (raises only when
+    plan_motion(is_valid, start, goals, lower, upper, options, verify, budget, recheck) -> PlanResult   (raises only when
                    the budget runs out: budget.BudgetExceeded / Cancelled)
-    path_valid(is_valid, path, resolution_rad) -> bool
+    path_valid(is_valid, path, resolution_rad) -> bool      coarse_to_fine(counts): the order it checks states in
     Trajectory(waypoints, times_s)   .at(t_s), .duration_s
     time_parameterise(path, vmax_rad_s, speed_factor) -> Trajectory
 
@@ -35,11 +35,12 @@ server's stop) is looked at while it plans.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -58,6 +59,7 @@ __all__ = [
     "path_valid",
     "time_parameterise",
     "interpolate_path",
+    "coarse_to_fine",
 ]
 
 log = logging.getLogger(__name__)
@@ -195,21 +197,44 @@ def interpolate_path(path: Sequence[np.ndarray], max_step_rad: float) -> tuple[n
 def path_valid(is_valid: Callable[[np.ndarray], bool], path: Sequence[np.ndarray], resolution_rad: float,
                budget: Budget | None = None) -> bool:
     """Every state of every segment, at most resolution_rad apart per joint, is valid (start included).
-    `budget` is checked once per segment (BudgetExceeded / Cancelled)."""
+    Checked coarse to fine over the whole path (coarse_to_fine); `budget` every ~64 states (BudgetExceeded /
+    Cancelled)."""
     if not is_valid(np.asarray(path[0], dtype=float)):
         return False
+    segments = []
     for q0, q1 in zip(path, path[1:]):
-        if budget is not None:
-            budget.check("checking a path")
         q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
-        n = max(1, math.ceil(float(np.max(np.abs(q1 - q0))) / resolution_rad - 1e-12))
-        # Midpoints first: a blocked segment is usually blocked in its middle, so failures cost little.
-        if not all(is_valid(q0 + (q1 - q0) * (i / n)) for i in _bisection_order(n)):
-            return False
+        segments.append((q0, q1 - q0, max(1, math.ceil(float(np.max(np.abs(q1 - q0))) / resolution_rad - 1e-12))))
+    count = 0
+    for level in coarse_to_fine([n for _, _, n in segments]):
+        if budget is not None and count >= _BUDGET_EVERY:
+            budget.check("checking a path")
+            count = 0
+        count += len(level)
+        for k, i in level:
+            q0, dq, n = segments[k]
+            if not is_valid(q0 + dq * (i / n)):
+                return False
     return True
 
 
-def _bisection_order(n: int) -> list[int]:
+_BUDGET_EVERY = 64  # states between two looks at the budget (~1-3 ms of checks)
+
+
+def coarse_to_fine(counts: Sequence[int]) -> Iterator[list[tuple[int, int]]]:
+    """Every step i (1..counts[k]) of every segment k of a path, coarse to fine over the whole path, level by
+    level: every segment's end first, then every midpoint, then the quarter points, and so on.
+
+    Why: a path that is blocked is usually blocked over a stretch, which this order meets after a handful
+    of states, where segment after segment (each midpoint-first) checks every state before the stretch
+    (measured: 240-400 states for a straight line into a motion's reservation). A valid path costs the same."""
+    orders = [_bisection_order(n) for n in counts]
+    for level in range(max((len(o) for o in orders), default=0)):
+        yield [(k, order[level]) for k, order in enumerate(orders) if level < len(order)]
+
+
+@functools.lru_cache(maxsize=512)
+def _bisection_order(n: int) -> tuple[int, ...]:
     """1..n with n first, then midpoints of ever finer halvings."""
     order, seen, spans = [n], {0, n}, [(0, n)]
     while spans:
@@ -222,7 +247,7 @@ def _bisection_order(n: int) -> list[int]:
                     order.append(mid)
                 finer += [(lo, mid), (mid, hi)]
         spans = finer
-    return order
+    return tuple(order)
 
 
 def plan_motion(
@@ -234,12 +259,17 @@ def plan_motion(
     options: PlannerOptions = PlannerOptions(),
     verify: Callable[[Sequence[np.ndarray]], bool] | None = None,
     budget: Budget | None = None,
+    recheck: Callable[[Sequence[np.ndarray]], bool] | None = None,
 ) -> PlanResult:
     """Plan from `start` to any of `goals` (joint vectors) in the box [lower, upper].
 
     The path returned is the one verified: every state at resolution_rad / verify_factor per joint is
     valid, and `verify(path)` holds when given (the service: the other arms' volumes, checked at a density
-    bounded in metres, geometry_server.collision.CollisionScene.path_clear). `budget` (the request's) caps the
+    bounded in metres, geometry_server.collision.CollisionScene.path_clear). `recheck(path)`, when given,
+    is that whole test instead (the dense re-check and verify), and must be at least as strict (the service:
+    CollisionScene.path_clear with its `is_valid`, which checks the cell at that resolution and the other
+    arms' volumes at theirs in one coarse-to-fine pass: checking the volumes in both, or one after the
+    other, was most of the cost of a plan beside a motion). `budget` (the request's) caps the
     planning time and is checked between OMPL slices: BudgetExceeded / Cancelled when it runs out."""
     t_start = time.perf_counter()
     lower = np.asarray(lower, dtype=float)
@@ -260,6 +290,11 @@ def plan_motion(
         if status is not PlanStatus.SOLVED:
             log.debug("plan_motion: %s: %s", status, reason)
         return PlanResult(status, tuple(path), ms, reason, calls[0], goal_index)
+
+    def accept(path: Sequence[np.ndarray]) -> bool:
+        if recheck is not None:
+            return recheck(path)
+        return path_valid(counted, path, fine, budget) and (verify is None or verify(path))
 
     def inside(q: np.ndarray) -> bool:
         return bool(np.all(q >= lower - 1e-9) and np.all(q <= upper + 1e-9))
@@ -294,7 +329,7 @@ def plan_motion(
     if options.try_direct:
         for i, g in sorted(valid_goals, key=lambda ig: float(np.max(np.abs(ig[1] - start)))):
             line = interpolate_path((start, g), options.interpolate_max_step_rad)
-            if path_valid(counted, line, fine, budget) and (verify is None or verify(line)):
+            if accept(line):
                 return result(PlanStatus.SOLVED, "straight line", line, i)
 
     resolution = options.resolution_rad
@@ -310,7 +345,7 @@ def plan_motion(
         if raw is None:
             return result(PlanStatus.TIMEOUT, reason)
         path = interpolate_path(raw, options.interpolate_max_step_rad)
-        if path_valid(counted, path, fine, budget) and (verify is None or verify(path)):
+        if accept(path):
             goal_index = min(valid_goals, key=lambda ig: float(np.max(np.abs(ig[1] - raw[-1]))))[0]
             why = f"{options.planner}, {len(raw)} states after simplification" + (f", re-planned {attempt}x at finer resolution" if attempt else "")
             return result(PlanStatus.SOLVED, why, path, goal_index)

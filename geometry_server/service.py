@@ -38,7 +38,6 @@ from geometry_server.excerpt import cap, excerpt, listing
 from geometry_server.facts import literal, split_annotation
 from geometry_server.interface import Interface, IntResult
 from geometry_server.motion import Clock, RealClock, SweptVolume, dense_steps, run_motion, world_state
-from geometry_server.planner import path_valid
 from geometry_server.smp import QueryError, parse_task
 from geometry_server.world import World, WorldError
 
@@ -72,8 +71,9 @@ class GeometryService(WorldChanges):
         self.on_world = on_world
         self._reservations: dict[str, SweptVolume] = {}
         self._targets: dict[str, frozenset[str]] = {}  # arm -> bodies of the target of its act in progress
-        # arm -> (world.version, snapshot): INT reads a snapshot only, and INTs of one arm are serialised by
-        # its lock, so an arm's last snapshot serves its next INT as long as the world has not changed.
+        # arm -> (world.layout_version, snapshot): INT reads a snapshot only, and INTs of one arm are serialised
+        # by its lock, so an arm's last snapshot serves its next INT as long as nothing but the joints of arms
+        # in their reserved motions has changed (those it takes over).
         self._snapshots: dict[str, tuple[int, World]] = {}
         self._changed = threading.Condition(world.lock)  # a reservation ended / the world changed
         self._stop = threading.Event()  # shutdown(): every request in progress gives up
@@ -170,12 +170,21 @@ class GeometryService(WorldChanges):
         publishing at their rate). The caller holds the arm's lock."""
         with self.world.lock:
             arm = self._task(req).arm
+            w = self.world
             cached = self._snapshots.get(arm)
-            if cached is not None and cached[0] == self.world.version:
-                snap = cached[1]  # nothing changed since: reuse it (and the collision checkers it has built)
+            if cached is not None and cached[0] == w.layout_version:
+                # Nothing changed since but the joints of arms that followed their reserved motions: reuse it
+                # (and the collision checkers it has built) with those arms where they are now. A clone per
+                # question while the other arm moves (~5 ms with the checkers it rebuilds) was a third of INT.
+                snap = cached[1]
+                for other in w.arms:
+                    q = w.arm_q(other)
+                    if not np.array_equal(q, snap.arm_q(other)):
+                        snap.set_arm_q(other, q, in_reservation=True)
+                snap.version = w.version
             else:
-                snap = self.world.clone()
-                self._snapshots[arm] = (self.world.version, snap)
+                snap = w.clone()
+                self._snapshots[arm] = (w.layout_version, snap)
             reservations = list(self._reservations.values())
         task = self._task(req, snap)
         seed = self.request_seed("int", task.pred.name, task.args)
@@ -243,8 +252,7 @@ class GeometryService(WorldChanges):
             iface = self.interface.bound(w, rng=np.random.default_rng(0), seed=0,
                                          reservations=list(self._reservations.values()))
             iface.clearance = dict(result.details.get("clearance_m", {}))  # what the plan was made to keep
-            check = iface.path_check(arm)
-            return path_valid(iface.validity(arm), result.path, fine) and (check is None or check(result.path))
+            return iface.path_check(arm)(result.path)
         # Only arms following reserved motions moved since the snapshot, and the plan avoids those
         # reservations. Check what it has not seen: reservations made since, and an arm that is somewhere
         # else than in the snapshot without a reservation the plan saw (it moved and stopped meanwhile).
