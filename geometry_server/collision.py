@@ -78,35 +78,36 @@ class SceneError(GeobdiError):
         super().__init__(f"collision scene: {name!r}: {problem}")
 
 
-class Volume(Protocol):
-    """A space an arm must keep out of (motion.SweptVolume): its `stages` (coarse, exact), two coal broad-phase
-    trees — a probe clear of the coarse one (None: no such stage) is clear of the volume, else the exact one
-    decides —, its objects, the callback that applies its security margin, and a bounding box (lo, hi) that
-    contains it grown by that margin."""
+_Tree = coal.BroadPhaseCollisionManager
 
-    stages: tuple[coal.BroadPhaseCollisionManager | None, coal.BroadPhaseCollisionManager]
+
+class Volume(Protocol):
+    """A space an arm must keep out of (motion.SweptVolume): its `stages`, coal broad-phase trees (first,
+    [(coarse, exact), ...]) — a probe clear of `first` (None: no such stage) is clear of the volume, else it
+    is clear when it is clear of `coarse` (None: no such stage) or of `exact` in every pair —, the density a
+    path is checked at against it, its objects, and the callback that applies its security margin."""
+
+    stages: tuple[_Tree | None, Sequence[tuple[_Tree | None, _Tree]]]
+    step_scale: float  # a path is checked against it at steps this many times Steps' (motion.SweptVolume.step_scale)
     objects: Sequence[coal.CollisionObject]
-    lo: np.ndarray
-    hi: np.ndarray
 
     def callback(self) -> coal.CollisionCallBackDefault: ...
 
 
-_Stages = tuple[coal.BroadPhaseCollisionManager | None, coal.BroadPhaseCollisionManager, coal.CollisionCallBackDefault]
+_Stages = tuple[_Tree | None, Sequence[tuple[_Tree | None, _Tree]], coal.CollisionCallBackDefault]
 
 
 def _stages(volume: Volume) -> _Stages:
-    """(coarse, exact, a callback of its own) of a volume, as _ArmChecker.clear_of takes it."""
-    coarse, exact = volume.stages
-    return coarse, exact, volume.callback()
+    """(first, pairs, a callback of its own) of a volume, as _ArmChecker.clear_of takes it."""
+    first, pairs = volume.stages
+    return first, pairs, volume.callback()
 
 
 class Steps(Protocol):
-    """Steps per joint-space segment, and a bound on how far any point of the arm travels on it (motion.DenseSteps)."""
+    """Steps per joint-space segment (motion.DenseSteps): `counts(dq, scale)` for the segments of rows dq (q1 - q0),
+    with steps `scale` times longer."""
 
-    def __call__(self, q0: np.ndarray, q1: np.ndarray) -> int: ...
-
-    def travel_m(self, q0: np.ndarray, q1: np.ndarray) -> float: ...
+    def counts(self, dq: np.ndarray, scale: float = 1.0) -> np.ndarray: ...
 
 
 @dataclass(slots=True)
@@ -370,54 +371,52 @@ class CollisionScene:
     def path_clear(self, arm: str, path: Sequence[np.ndarray], volumes: Sequence[Volume], steps: Steps, *,
                    is_valid: Callable[[np.ndarray], bool] | None = None, resolution_rad: float = 0.0,
                    budget: Budget | None = None) -> bool:
-        """The arm keeps out of every volume along the joint-space polyline `path`, checked at `steps(q0, q1)`
-        equal steps per segment; a segment whose swept bounding box (the arm's bounding box at q0 grown by
-        how far any point can travel on it, steps.travel_m) misses a volume's box skips that volume.
+        """The arm keeps out of every volume along the joint-space polyline `path`, each volume checked at
+        `steps.counts(dq, volume.step_scale)` equal steps per segment (each state against the volume's stages:
+        far from a volume, its coarse stage answers in a few microseconds).
 
         With `is_valid`, also every state at most `resolution_rad` apart per joint passes it, as in
-        planner.path_valid (the arm against the cell). Both are checked in one pass, coarse to fine over the
+        planner.path_valid (the arm against the cell). All are checked in one pass, coarse to fine over the
         whole path (planner.coarse_to_fine), level by level, the cell's states then the volumes': a path
-        blocked by either is refused after a few states, not after every state before the block. `budget`
+        blocked by any is refused after a few states, not after every state before the block. `budget`
         is looked at every _BUDGET_EVERY states."""
         if not volumes and is_valid is None:
             return True
         chk = self._checker(arm, frozenset())
-        vols = [(_stages(v), v.lo, v.hi) for v in volumes]
-        q_first = np.asarray(path[0], dtype=float)
-        if is_valid is not None and not is_valid(q_first):
+        states = np.asarray(path, dtype=float)
+        if is_valid is not None and not is_valid(states[0]):
             return False
-        chk.pose(q_first)
-        if vols and not chk.clear_of([st for st, _, _ in vols]):
-            return False
-        cell: list[tuple[np.ndarray, np.ndarray, int]] = []  # (q0, q1 - q0, steps) of every segment
-        near: list[tuple[np.ndarray, np.ndarray, int, list]] = []  # the same with the volumes it may meet
-        for q0, q1 in zip(path, path[1:]):
-            q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
-            if is_valid is not None:
-                cell.append((q0, q1 - q0, motion_steps(q0, q1, resolution_rad)))
-            if not vols:
-                continue
-            grow = steps.travel_m(q0, q1)
-            chk.pose(q0)
-            lo, hi = chk.bounds()
-            lo, hi = lo - grow, hi + grow
-            met = [st for st, vlo, vhi in vols if bool(np.all(lo <= vhi) and np.all(vlo <= hi))]
-            if met:
-                near.append((q0, q1 - q0, steps(q0, q1), met))
-        cell_order = coarse_to_fine([n for _, _, n in cell])
-        near_order = coarse_to_fine([n for _, _, n, _ in near])
+        if volumes:
+            chk.pose(states[0])
+            if not chk.clear_of([_stages(v) for v in volumes]):
+                return False
+        if len(states) < 2:
+            return True
+        dq = np.diff(states, axis=0)
+        # One stream of states per density: the cell's, then the volumes' (grouped by their step scale).
+        streams: list[tuple[list[int], Callable[[np.ndarray], bool]]] = []
+        if is_valid is not None:
+            cell = np.maximum(1, np.ceil(np.abs(dq).max(axis=1) / resolution_rad - 1e-12)).astype(int).tolist()
+            streams.append((cell, is_valid))
+        for scale in sorted({v.step_scale for v in volumes}):
+            group = [_stages(v) for v in volumes if v.step_scale == scale]
+
+            def clear(q: np.ndarray, group: list[_Stages] = group) -> bool:
+                chk.pose(q)
+                return chk.clear_of(group)
+
+            streams.append((steps.counts(dq, scale).tolist(), clear))
         count = 0
-        for cell_level, near_level in itertools.zip_longest(cell_order, near_order, fillvalue=()):
-            for k, i in cell_level:
-                q0, dq, n = cell[k]
-                if not is_valid(q0 + dq * (i / n)):
-                    return False
-            for k, i in near_level:
-                q0, dq, n, met = near[k]
-                chk.pose(q0 + dq * (i / n))
-                if not chk.clear_of(met):
-                    return False
-            count += len(cell_level) + len(near_level)
+        for levels in itertools.zip_longest(*(coarse_to_fine(n) for n, _ in streams), fillvalue=()):
+            for level, (n, ok) in zip(levels, streams):
+                if not level:
+                    continue
+                k = np.fromiter((k for k, _ in level), dtype=int, count=len(level))
+                u = np.fromiter((i / n[k] for k, i in level), dtype=float, count=len(level))
+                for q in states[k] + dq[k] * u[:, None]:  # the level's states, in one numpy expression
+                    if not ok(q):
+                        return False
+                count += len(level)
             if budget is not None and count >= _BUDGET_EVERY:
                 budget.check("checking a path")
                 count = 0
@@ -629,20 +628,27 @@ class _ArmChecker:
         return (c - self.move_radii[:, None]).min(axis=0), (c + self.move_radii[:, None]).max(axis=0)
 
     def clear_of(self, volumes: Sequence[_Stages]) -> bool:
-        """The moving bodies as last posed (by check() or pose()) keep out of every volume, given as
-        (coarse, exact, callback): clear of the coarse tree is clear, else the exact one decides. The base is
-        not checked: it does not move, and the other arm's own plan kept its clearance from it."""
-        for coarse, exact, cb in volumes:
+        """The moving bodies as last posed (by check() or pose()) keep out of every volume, given as its
+        stages (Volume.stages). The base is not checked: it does not move, and the other arm's own plan kept
+        its clearance from it."""
+        mgr = self.move_mgr
+        for first, pairs, cb in volumes:
             data = cb.data
-            if coarse is not None:
+            if first is not None:
                 data.clear()
-                coarse.collide(self.move_mgr, cb)
+                first.collide(mgr, cb)
                 if not data.result.isCollision():
                     continue
-            data.clear()
-            exact.collide(self.move_mgr, cb)
-            if data.result.isCollision():
-                return False
+            for coarse, exact in pairs:
+                if coarse is not None:
+                    data.clear()
+                    coarse.collide(mgr, cb)
+                    if not data.result.isCollision():
+                        continue
+                data.clear()
+                exact.collide(mgr, cb)
+                if data.result.isCollision():
+                    return False
         return True
 
     def moved(self, bodies: list[_Body]) -> None:

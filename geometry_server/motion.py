@@ -155,6 +155,12 @@ class DenseSteps:
         d = np.abs(np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float))
         return max(1, math.ceil(max(float(d.max()) / self.fine_rad, float(d @ self.levers_m) / self.step_m) - 1e-12))
 
+    def counts(self, dq: np.ndarray, scale: float = 1.0) -> np.ndarray:
+        """__call__ for many segments at once (dq holds one q1 - q0 per row), with steps `scale` times longer."""
+        d = np.abs(np.asarray(dq, dtype=float))
+        n = np.ceil(np.maximum(d.max(axis=1) / self.fine_rad, d @ self.levers_m / self.step_m) / scale - 1e-12)
+        return np.maximum(1, n).astype(int)
+
 
 def dense_steps(world: World, arm: str, fine_rad: float | None = None) -> DenseSteps:
     """The DenseSteps of `arm` in `world`: step δ = STEP_FRACTION * swept_margin_m, joints at most `fine_rad`
@@ -176,70 +182,126 @@ def dense_states(path: Sequence[np.ndarray], steps: DenseSteps) -> list[np.ndarr
     return out
 
 
+def dense_timed_states(trajectory: Trajectory, steps: DenseSteps) -> tuple[list[np.ndarray], np.ndarray]:
+    """dense_states of a trajectory's waypoints, with the trajectory time at which the arm is at each."""
+    wps, times = trajectory.waypoints, trajectory.times_s
+    out = [np.asarray(wps[0], dtype=float)]
+    at = [float(times[0])]
+    for k, (q0, q1) in enumerate(zip(wps, wps[1:])):
+        q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
+        n = steps(q0, q1)
+        out.extend(q0 + (q1 - q0) * (i / n) for i in range(1, n + 1))
+        at.extend(times[k] + (times[k + 1] - times[k]) * (i / n) for i in range(1, n + 1))
+    return out, np.array(at)
+
+
+SECTION_SAMPLES = 64
+"""Consecutive samples of a reservation one of its sections holds: what SweptVolume.ahead drops, whole, once
+the moving arm has passed it."""
+
+CHUNK_SAMPLES = 16
+"""Consecutive samples of a body that one box of a reservation's coarse stage covers (SweptVolume.stages).
+A divisor of SECTION_SAMPLES, so that each section has its own chunks."""
+
+
+@dataclass(slots=True)
+class _Section:
+    """SECTION_SAMPLES consecutive samples of a swept volume: their shapes (exact) and chunks (coarse)."""
+
+    first: int  # index of its first sample
+    objects: list[coal.CollisionObject]
+    chunks: list[coal.CollisionObject]
+    exact: coal.DynamicAABBTreeCollisionManager
+    coarse: coal.DynamicAABBTreeCollisionManager | None
+
+
 class SweptVolume:
     """The space a moving arm keeps: its bodies at sampled configurations, which nothing may come closer to than
     `security_m` (module docstring): the reservation of a motion, its trajectory's states at `steps` per
-    segment (default dense_steps). Read-only once built, so threads may share it."""
+    segment (default dense_steps), or the part of it still ahead of the arm (`ahead`). Read-only once
+    built, so threads may share it."""
 
     def __init__(self, world: World, arm: str, trajectory: Trajectory, margin_m: float,
                  steps: DenseSteps | None = None) -> None:
         self.trajectory: Trajectory | None = trajectory
-        self._build(world, arm, dense_states(trajectory.waypoints, steps if steps is not None else dense_steps(world, arm)),
-                    margin_m)
+        states, times = dense_timed_states(trajectory, steps if steps is not None else dense_steps(world, arm))
+        self._build(world, arm, states, times, margin_m)
 
     @classmethod
     def at_rest(cls, world: World, arm: str, margin_m: float) -> SweptVolume:
         """The volume of an arm standing where it is (what a plan of another arm keeps its clearance from)."""
         out = object.__new__(cls)
         out.trajectory = None
-        out._build(world, arm, [world.arm_q(arm)], margin_m)
+        out._build(world, arm, [world.arm_q(arm)], np.zeros(1), margin_m)
         return out
 
     def with_security(self, security_m: float) -> SweptVolume:
-        """The same volume kept at a smaller distance (shares the tree, whose boxes are grown for the largest)."""
+        """The same volume kept at a smaller distance (shares the trees, whose boxes are grown for the largest)."""
         if not 0.0 <= security_m <= self._grown_m:
             raise ValueError(f"security {security_m} m outside [0, {self._grown_m}] m")
         out = copy.copy(self)
         out.security_m = security_m
         return out
 
-    def _build(self, world: World, arm: str, samples: list[np.ndarray], margin_m: float) -> None:
+    def ahead(self, t_s: float | None) -> SweptVolume:
+        """What is still ahead of the arm when its motion is at trajectory time `t_s` (None: not started): the
+        sections from the one that holds the last sample at or before t_s. The arm is between that sample and
+        the next one, and goes only forward along its trajectory, so it never again comes into the samples
+        before: a plan kept out of this part keeps the margin from the rest of the motion. Shares the trees;
+        `origin` is the whole reservation."""
+        if t_s is None or self.trajectory is None:
+            return self
+        i = max(0, int(np.searchsorted(self.sample_times, t_s, side="right")) - 1)
+        k = i // SECTION_SAMPLES
+        if k <= self._from:
+            return self
+        out = copy.copy(self)
+        out._from = k
+        return out
+
+    def _build(self, world: World, arm: str, samples: list[np.ndarray], times: np.ndarray, margin_m: float) -> None:
         self.arm = arm
         self.margin_m = margin_m
         self.security_m = self._grown_m = clearance_m(margin_m)
         self.samples = samples
+        self.sample_times = times
         self.final_q = np.array(self.samples[-1], dtype=float)
-        self.tree = coal.DynamicAABBTreeCollisionManager()
-        self._objects: list[coal.CollisionObject] = []  # keep them alive as long as the tree
+        self.origin = self
+        self._from = 0  # the first section in force (ahead())
         grow = self.security_m
         base = world.arms[arm].link_names[0]
         posed = world.scene.posed_shapes(arm, self.samples)
-        for k, shapes in enumerate(posed):
-            for name, geometry, tf in shapes:
-                if k and name == base:
-                    continue  # the base does not move: once is enough
-                obj = coal.CollisionObject(geometry, tf)
-                obj.computeAABB()
-                # The broad phase must hand every pair closer than security_m to the narrow phase, which
-                # applies the exact margin: grow the box the tree sorts by (getAABB is a reference into obj).
-                obj.getAABB().expand(grow)
-                self._objects.append(obj)
-        self.tree.registerObjects(self._objects)
-        self.tree.setup()
-        self.coarse, self._chunks = _chunk_tree(posed, base, grow)
-        boxes = self._chunks if self._chunks else self._objects
-        lo = np.min([b.getAABB().min_ for b in boxes], axis=0)
-        hi = np.max([b.getAABB().max_ for b in boxes], axis=0)
-        self.lo, self.hi = lo, hi  # the volume's bounding box, grown by security: a cheap first test
+        chunked = len(posed) > CHUNK_SAMPLES  # an arm at rest: one sample, nothing to gain
+        frames = _frames(posed) if chunked else None
+        # The base does not move: once is enough, in the last section, which every part ahead keeps.
+        base_obj = next((_grown(coal.CollisionObject(g, tf), grow) for name, g, tf in posed[0] if name == base), None)
+        self._sections: list[_Section] = []
+        for first in range(0, len(posed), SECTION_SAMPLES):
+            last = min(first + SECTION_SAMPLES, len(posed))
+            objects = [_grown(coal.CollisionObject(g, tf), grow)
+                       for k in range(first, last) for name, g, tf in posed[k] if name != base]
+            chunks = _chunks(posed, frames, base, first, last, grow) if frames is not None else []
+            if last == len(posed) and base_obj is not None:
+                objects.append(base_obj)
+                if chunks:
+                    chunks.append(base_obj)
+            self._sections.append(_Section(first, objects, chunks, _tree(objects), _tree(chunks) if chunks else None))
+        self._objects = [o for sec in self._sections for o in sec.objects]
+        self.tree = _tree(self._objects)  # the whole volume, exact
+        chunks = [c for sec in self._sections for c in sec.chunks]
+        self.coarse = _tree(chunks) if chunks else None  # the whole volume, coarse
 
     @property
     def boxes(self) -> int:
+        """How many sampled shapes the whole reservation holds."""
         return len(self._objects)
 
     @property
     def objects(self) -> list[coal.CollisionObject]:
-        """The posed real shapes (their AABBs grown by the security margin)."""
-        return self._objects
+        """The posed real shapes in force (their AABBs grown by the security margin)."""
+        if not self._from:
+            return self._objects
+        return [o for sec in self._sections[self._from:] for o in sec.objects]
 
     @property
     def moving(self) -> bool:
@@ -247,10 +309,24 @@ class SweptVolume:
         return self.trajectory is not None
 
     @property
-    def stages(self) -> tuple[coal.BroadPhaseCollisionManager | None, coal.BroadPhaseCollisionManager]:
-        """(coarse, exact): a probe clear of `coarse` (the chunks, or None) is clear of the volume; one that is
-        not is decided by `exact`, the sampled shapes (both with the callback's security margin)."""
-        return self.coarse, self.tree
+    def step_scale(self) -> float:
+        """How much farther apart than δ (dense_steps) the states of another arm's path may be checked against
+        this volume: 1 for a motion (its samples are δ apart too: δ/2 + δ/2 of the m + δ security go to the
+        two discretisations); 2 for an arm at rest at the full security, which is exactly where its one sample
+        is (states 2δ apart: every point of the path within δ of a checked state, m + δ - δ = m). An arm at rest
+        kept at a smaller distance (with_security) keeps δ: that distance is what it started at."""
+        return 2.0 if self.trajectory is None and self.security_m == self._grown_m else 1.0
+
+    @property
+    def stages(self) -> tuple[coal.BroadPhaseCollisionManager | None,
+                              tuple[tuple[coal.BroadPhaseCollisionManager | None, coal.BroadPhaseCollisionManager], ...]]:
+        """(first, [(coarse, exact), ...]), with the callback's security margin: a probe clear of `first` (when
+        not None) is clear of the volume; else it is clear when, for each pair, it is clear of `coarse` (the
+        chunks' boxes, when not None) or of `exact` (the sampled shapes). The whole volume is one pair; the part
+        ahead (`ahead`) is a pair per section in force, after the whole volume's coarse stage."""
+        if not self._from:
+            return None, ((self.coarse, self.tree),)
+        return self.coarse, tuple((sec.coarse, sec.exact) for sec in self._sections[self._from:])
 
     def callback(self) -> coal.CollisionCallBackDefault:
         """A fresh broad-phase callback that applies the security margin (one per thread: it holds results)."""
@@ -259,19 +335,14 @@ class SweptVolume:
         return cb
 
     def hits(self, bodies: Sequence[tuple[str, Shape, np.ndarray]]) -> bool:
-        """Does any of these posed shapes come closer than security_m to the volume?"""
+        """Does any of these posed shapes come closer than security_m to the volume (in force)?"""
         cb = self.callback()
+        first, pairs = self.stages
         for _, shape, pose in bodies:
-            obj = coal.CollisionObject(_geometry(shape), _tf(pose))
-            obj.computeAABB()
-            for tree in self.stages:
-                if tree is None:
-                    continue
-                cb.data.clear()
-                tree.collide(obj, cb)
-                if not cb.data.result.isCollision():
-                    break  # clear of a stage: clear of the volume
-            else:
+            obj = _grown(coal.CollisionObject(_geometry(shape), _tf(pose)), 0.0)
+            if first is not None and not _meets(first, obj, cb):
+                continue
+            if any((coarse is None or _meets(coarse, obj, cb)) and _meets(exact, obj, cb) for coarse, exact in pairs):
                 return True
         return False
 
@@ -279,8 +350,27 @@ class SweptVolume:
         return self.hits(arm_geometry(world, arm, q))
 
 
-CHUNK_SAMPLES = 16
-"""Consecutive samples of a body that one box of a reservation's coarse stage covers (SweptVolume.stages)."""
+def _meets(tree: coal.BroadPhaseCollisionManager, obj: coal.CollisionObject, cb: coal.CollisionCallBackDefault) -> bool:
+    cb.data.clear()
+    tree.collide(obj, cb)
+    return cb.data.result.isCollision()
+
+
+def _grown(obj: coal.CollisionObject, grow_m: float) -> coal.CollisionObject:
+    obj.computeAABB()
+    # The broad phase must hand every pair closer than the security margin to the narrow phase, which applies
+    # the exact margin: grow the box the tree sorts by (getAABB is a reference into obj).
+    if grow_m:
+        obj.getAABB().expand(grow_m)
+    return obj
+
+
+def _tree(objects: list[coal.CollisionObject]) -> coal.DynamicAABBTreeCollisionManager:
+    tree = coal.DynamicAABBTreeCollisionManager()
+    tree.registerObjects(objects)
+    tree.setup()
+    return tree
+
 
 _CORNERS = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
 
@@ -296,42 +386,40 @@ def _half_extents(geometry: coal.CollisionGeometry) -> np.ndarray:
     raise TypeError(f"no bounding box for {type(geometry).__name__}")
 
 
-def _chunk_tree(posed: list[list[tuple[str, coal.CollisionGeometry, coal.Transform3s]]], base: str,
-                grow_m: float) -> tuple[coal.DynamicAABBTreeCollisionManager | None, list[coal.CollisionObject]]:
-    """The coarse stage of a swept volume: per body, one oriented box around its shape at each CHUNK_SAMPLES
-    consecutive samples (in the frame of the chunk's middle sample, around every corner of the body's
-    bounding box at each of them), and the base once. Every sampled shape lies inside a box of this stage,
+def _frames(posed: list[list[tuple[str, coal.CollisionGeometry, coal.Transform3s]]]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per body: its rotations (S, 3, 3), positions (S, 3) and bounding-box corners (S, 8, 3) at every sample."""
+    out = []
+    for b, (_, geometry, _) in enumerate(posed[0]):
+        rot = np.array([np.asarray(shapes[b][2].getRotation()) for shapes in posed])
+        pos = np.array([np.asarray(shapes[b][2].getTranslation()) for shapes in posed])
+        corners = np.einsum("sij,cj->sci", rot, _CORNERS * _half_extents(geometry)) + pos[:, None, :]
+        out.append((rot, pos, corners))
+    return out
+
+
+def _chunks(posed: list[list[tuple[str, coal.CollisionGeometry, coal.Transform3s]]],
+            frames: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base: str, first: int, last: int,
+            grow_m: float) -> list[coal.CollisionObject]:
+    """The coarse stage of samples first..last-1 of a swept volume: per moving body, one oriented box around
+    its shape at each CHUNK_SAMPLES consecutive samples (in the frame of the chunk's middle sample, around every
+    corner of the body's bounding box at each of them). Every sampled shape lies inside a box of this stage,
     so a probe farther than the margin from all of them is farther from every sample: the exact check of
-    the ~80 sample pairs an arm close beside a motion has is then skipped for ~8 chunk pairs (measured:
-    94 us -> ~10 us for such a state). None for a volume of a few samples (an arm at rest)."""
-    if len(posed) <= CHUNK_SAMPLES:
-        return None, []
-    chunks: list[coal.CollisionObject] = []
-    for b, (name, geometry, tf) in enumerate(posed[0]):
+    the ~80 sample pairs an arm beside a motion has is then skipped for a few chunk pairs (measured: 94 us
+    -> ~5 us for such a state, 5-16 cm from the samples)."""
+    out = []
+    for b, (name, _, _) in enumerate(posed[0]):
         if name == base:
-            obj = coal.CollisionObject(geometry, tf)
-        else:
-            rot = np.array([np.asarray(shapes[b][2].getRotation()) for shapes in posed])
-            pos = np.array([np.asarray(shapes[b][2].getTranslation()) for shapes in posed])
-            corners = np.einsum("sij,cj->sci", rot, _CORNERS * _half_extents(geometry)) + pos[:, None, :]
-            for c0 in range(0, len(posed), CHUNK_SAMPLES):
-                mid = min(c0 + CHUNK_SAMPLES // 2, len(posed) - 1)
-                local = (corners[c0:c0 + CHUNK_SAMPLES].reshape(-1, 3) - pos[mid]) @ rot[mid]
-                lo, hi = local.min(axis=0), local.max(axis=0)
-                # A hair larger than the corners' box, against rounding on its faces.
-                box = coal.Box(*(hi - lo + 2e-9))
-                obj = coal.CollisionObject(box, coal.Transform3s(rot[mid], pos[mid] + rot[mid] @ ((lo + hi) / 2)))
-                obj.computeAABB()
-                obj.getAABB().expand(grow_m)
-                chunks.append(obj)
             continue
-        obj.computeAABB()
-        obj.getAABB().expand(grow_m)
-        chunks.append(obj)
-    tree = coal.DynamicAABBTreeCollisionManager()
-    tree.registerObjects(chunks)
-    tree.setup()
-    return tree, chunks
+        rot, pos, corners = frames[b]
+        for c0 in range(first, last, CHUNK_SAMPLES):
+            c1 = min(c0 + CHUNK_SAMPLES, last)
+            mid = (c0 + c1) // 2
+            local = (corners[c0:c1].reshape(-1, 3) - pos[mid]) @ rot[mid]
+            lo, hi = local.min(axis=0), local.max(axis=0)
+            box = coal.Box(*(hi - lo + 2e-9))  # a hair larger than the corners' box, against rounding on its faces
+            out.append(_grown(coal.CollisionObject(box, coal.Transform3s(rot[mid], pos[mid] + rot[mid] @ ((lo + hi) / 2))),
+                              grow_m))
+    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -357,12 +445,14 @@ def run_motion(
     on_world: Callable[[dict], None] | None,
     epoch_s: float | None = None,
     stop: threading.Event | None = None,
+    on_tick: Callable[[float], None] | None = None,
 ) -> MotionRecord:
     """Follow the timed trajectory: set the arm's joints at `publish_hz` (clock time) and report the world.
 
     Simulated time runs `speed_factor` times faster than the clock. Carried bodies follow the arm (the
     world moves them with set_arm_q). Takes world.lock only for each update, so other arms keep moving.
-    `stop` set: the motion ends at the next tick, where the arm is (MotionRecord.stopped).
+    `stop` set: the motion ends at the next tick, where the arm is (MotionRecord.stopped). `on_tick(t)`, called
+    under world.lock with each pose set, gets the trajectory time t of that pose (SweptVolume.ahead).
     """
     start = clock.now_s()
     epoch = start if epoch_s is None else epoch_s
@@ -372,9 +462,12 @@ def run_motion(
     t_sim = 0.0
     while True:
         t_sim = min(duration, (clock.now_s() - start) * speed_factor)
-        q = trajectory.at(trajectory.times_s[0] + t_sim)
+        t_traj = trajectory.times_s[0] + t_sim
+        q = trajectory.at(t_traj)
         with world.lock:
             world.set_arm_q(arm, q, in_reservation=True)
+            if on_tick is not None:
+                on_tick(t_traj)
             state = world_state(world, (clock.now_s() - epoch) * speed_factor) if on_world is not None else None
         if on_world is not None and state is not None:
             try:

@@ -70,6 +70,7 @@ class GeometryService(WorldChanges):
         self.clock: Clock = clock if clock is not None else RealClock()
         self.on_world = on_world
         self._reservations: dict[str, SweptVolume] = {}
+        self._progress: dict[str, float] = {}  # arm -> trajectory time of the pose its motion last set
         self._targets: dict[str, frozenset[str]] = {}  # arm -> bodies of the target of its act in progress
         # arm -> (world.layout_version, snapshot): INT reads a snapshot only, and INTs of one arm are serialised
         # by its lock, so an arm's last snapshot serves its next INT as long as nothing but the joints of arms
@@ -185,12 +186,18 @@ class GeometryService(WorldChanges):
             else:
                 snap = w.clone()
                 self._snapshots[arm] = (w.layout_version, snap)
-            reservations = list(self._reservations.values())
+            reservations = self._in_force()
         task = self._task(req, snap)
         seed = self.request_seed("int", task.pred.name, task.args)
         iface = self.interface.bound(snap, rng=np.random.default_rng(seed), seed=seed, reservations=reservations,
                                      budget=self.budget())
         return iface.evaluate(task), snap, reservations
+
+    def _in_force(self) -> list[SweptVolume]:
+        """Under world.lock: what each motion in flight still reserves, the part of its reservation ahead of
+        where its arm is now (SweptVolume.ahead). Its arm only goes forward, so a plan made against this part
+        keeps the margin from that motion, whenever it starts."""
+        return [sv.ahead(self._progress.get(a)) for a, sv in self._reservations.items()]
 
     def _do_int(self, req: dict) -> dict:
         with self.world.lock:
@@ -249,14 +256,13 @@ class GeometryService(WorldChanges):
             return False  # the target moved: the goals are stale
         fine = self._fine_rad()
         if w.layout_version != snap.layout_version:
-            iface = self.interface.bound(w, rng=np.random.default_rng(0), seed=0,
-                                         reservations=list(self._reservations.values()))
+            iface = self.interface.bound(w, rng=np.random.default_rng(0), seed=0, reservations=self._in_force())
             iface.clearance = dict(result.details.get("clearance_m", {}))  # what the plan was made to keep
             return iface.path_check(arm)(result.path)
         # Only arms following reserved motions moved since the snapshot, and the plan avoids those
         # reservations. Check what it has not seen: reservations made since, and an arm that is somewhere
         # else than in the snapshot without a reservation the plan saw (it moved and stopped meanwhile).
-        unseen = [sv for a, sv in self._reservations.items() if a != arm and all(sv is not o for o in seen)]
+        unseen = [sv for sv in self._in_force() if sv.arm != arm and all(sv.origin is not o.origin for o in seen)]
         for other in w.arms:
             if other == arm or other in self._reservations:
                 continue
@@ -313,7 +319,8 @@ class GeometryService(WorldChanges):
                 try:
                     record = run_motion(self.world, arm, result.trajectory, clock=self.clock,
                                         speed_factor=self.speed_factor, publish_hz=self.config.motion.publish_hz,
-                                        on_world=self.on_world, epoch_s=self._epoch_s, stop=self._stop)
+                                        on_world=self.on_world, epoch_s=self._epoch_s, stop=self._stop,
+                                        on_tick=lambda t: self._progress.__setitem__(arm, t))
                 finally:
                     with self.world.lock:
                         if record is not None and not record.stopped:
@@ -321,6 +328,7 @@ class GeometryService(WorldChanges):
                         else:  # cut short: the arm rests where the motion left it, inside the reservation
                             self._at[arm] = None
                         del self._reservations[arm]
+                        self._progress.pop(arm, None)
                         self._changed.notify_all()
                 if record.stopped:
                     raise Cancelled(f"{arm}'s motion, stopped {record.duration_s:.2f} s into it")
