@@ -37,7 +37,7 @@ API (contract: /work/notes/geometry-interface.md):
     is_valid(arm, q, ignore) / colliding_pairs(arm, q, ignore) / motion_valid(arm, q0, q1, resolution_rad, ignore)
     validity_fn(arm, ignore, clear) / path_clear(arm, path, volumes, steps, is_valid, resolution_rad, budget)
     volumes_met(arm, q, volumes) / distance_to(arm, q, volume)
-    posed_shapes(arm, states)                     the arm's coal geometries posed at many states (swept volumes)
+    posed_frames(arm, states) -> PosedFrames     the arm's coal geometries posed at many states (swept volumes)
     clone()
 """
 
@@ -61,11 +61,13 @@ from geometry_server.planner import coarse_to_fine
 from geometry_server.robots import Arm
 from geometry_server.shapes import Shape
 
-__all__ = ["CollisionScene", "SceneError", "Shape", "motion_steps"]
+__all__ = ["CollisionScene", "PosedFrames", "SceneError", "Shape", "motion_steps"]
 
 log = logging.getLogger(__name__)
 
 _MAX_CACHED_CHECKERS = 32
+_ROWS = 64  # rows of joint vectors per numpy operation in path_clear: 384 numbers, under numpy's GIL threshold
+FK_BATCH = 24  # states per numpy operation in _Kinematics.frames: 24 * 16 numbers, under numpy's GIL threshold
 _BUDGET_EVERY = 64  # states path_clear checks between two looks at the budget
 
 
@@ -81,26 +83,34 @@ class SceneError(GeobdiError):
 _Tree = coal.BroadPhaseCollisionManager
 
 
-class Volume(Protocol):
-    """A space an arm must keep out of (motion.SweptVolume): its `stages`, coal broad-phase trees (first,
-    [(coarse, exact), ...]) — a probe clear of `first` (None: no such stage) is clear of the volume, else it
-    is clear when it is clear of `coarse` (None: no such stage) or of `exact` in every pair —, the density a
-    path is checked at against it, its objects, and the callback that applies its security margin."""
+class VolumePart(Protocol):
+    """A part of a Volume (motion's sections): a coarse tree (None: no such stage) and the exact one."""
 
-    stages: tuple[_Tree | None, Sequence[tuple[_Tree | None, _Tree]]]
+    coarse: _Tree | None
+
+    def exact(self) -> _Tree: ...
+
+
+class Volume(Protocol):
+    """A space an arm must keep out of (motion.SweptVolume): its `stages`, coal broad-phase trees (first, parts)
+    — a probe clear of `first` (None: no such stage) is clear of the volume, else it is clear when it is clear
+    of the `coarse` or of the `exact()` tree of every part —, the density a path is checked at against it, its
+    objects, and the callback that applies its security margin."""
+
+    stages: tuple[_Tree | None, Sequence[VolumePart]]
     step_scale: float  # a path is checked against it at steps this many times Steps' (motion.SweptVolume.step_scale)
     objects: Sequence[coal.CollisionObject]
 
     def callback(self) -> coal.CollisionCallBackDefault: ...
 
 
-_Stages = tuple[_Tree | None, Sequence[tuple[_Tree | None, _Tree]], coal.CollisionCallBackDefault]
+_Stages = tuple[_Tree | None, Sequence[VolumePart], coal.CollisionCallBackDefault]
 
 
 def _stages(volume: Volume) -> _Stages:
-    """(first, pairs, a callback of its own) of a volume, as _ArmChecker.clear_of takes it."""
-    first, pairs = volume.stages
-    return first, pairs, volume.callback()
+    """(first, parts, a callback of its own) of a volume, as _ArmChecker.clear_of takes it."""
+    first, parts = volume.stages
+    return first, parts, volume.callback()
 
 
 class Steps(Protocol):
@@ -157,6 +167,81 @@ def _bisection_order(n: int) -> list[int]:
             nxt.extend(((lo, mid), (mid, hi)))
         queue = nxt
     return order
+
+
+@dataclass(frozen=True, slots=True)
+class PosedFrames:
+    """An arm's bodies at many states (CollisionScene.posed_frames): body b at state k is `geometries[b]` at
+    rotation rot[k, b] and position pos[k, b] in the world."""
+
+    names: tuple[str, ...]
+    geometries: tuple[coal.CollisionGeometry, ...]
+    rot: np.ndarray
+    pos: np.ndarray
+
+
+class _Kinematics:
+    """Forward kinematics of a serial arm of revolute joints for many states at once, in numpy, with the
+    placements of a pinocchio GeometryModel's objects. The joints' axes are read off the model numerically
+    (each joint turned alone); the result is checked against pinocchio at a few states when built."""
+
+    def __init__(self, model: pin.Model, geom: pin.GeometryModel) -> None:
+        data = model.createData()
+        # (joint, parent joint, placement in the parent, [axis]x and its square (Rodrigues), index in q)
+        self.joints: list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray, int]] = []
+        for j in range(1, model.njoints):
+            if model.nqs[j] != 1 or model.nvs[j] != 1:
+                raise SceneError(model.names[j], "swept volumes need revolute joints of one degree of freedom")
+            q = np.zeros(model.nq)
+            q[model.idx_qs[j]] = 0.5
+            pin.forwardKinematics(model, data, q)
+            placement = model.jointPlacements[j]
+            rel = placement.rotation.T @ data.liMi[j].rotation
+            if not np.allclose(placement.translation, data.liMi[j].translation, atol=1e-12):
+                raise SceneError(model.names[j], "swept volumes need revolute joints (a joint that translates)")
+            x, y, z = pin.log3(rel) / 0.5  # the unit axis
+            skew = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+            self.joints.append((j, model.parents[j], placement.homogeneous.copy(), skew, skew @ skew, model.idx_qs[j]))
+        self.geoms = [(o.parentJoint, o.placement.homogeneous.copy()) for o in geom.geometryObjects]
+        self._check(model, geom)
+
+    def frames(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(rot (S, B, 3, 3), pos (S, B, 3)) of every geometry object at every state (rows of `states`).
+
+        In batches of FK_BATCH states: numpy lets the GIL go in an operation on more than ~500 numbers, and a
+        thread that lets it go waits for it until the thread holding it next gives it up (up to the switch
+        interval, or the length of a C++ call, per operation): the reservation of a motion built beside an INT
+        that plans was measured at 300-750 ms for 20 ms of work with whole-motion arrays, and keeps its share
+        with these."""
+        n = len(states)
+        rot = np.empty((n, len(self.geoms), 3, 3))
+        pos = np.empty((n, len(self.geoms), 3))
+        eye3, eye4 = np.eye(3), np.eye(4)
+        for k0 in range(0, n, FK_BATCH):
+            k1 = min(k0 + FK_BATCH, n)
+            batch = states[k0:k1]
+            world = {0: np.broadcast_to(eye4, (k1 - k0, 4, 4))}
+            for j, parent, placement, k, kk, iq in self.joints:
+                theta = batch[:, iq]
+                turn = np.zeros((k1 - k0, 4, 4))
+                turn[:, :3, :3] = eye3 + np.sin(theta)[:, None, None] * k + (1.0 - np.cos(theta))[:, None, None] * kk
+                turn[:, 3, 3] = 1.0
+                world[j] = (world[parent] @ placement) @ turn
+            for b, (joint, placement) in enumerate(self.geoms):
+                pose = world[joint] @ placement
+                rot[k0:k1, b] = pose[:, :3, :3]
+                pos[k0:k1, b] = pose[:, :3, 3]
+        return rot, pos
+
+    def _check(self, model: pin.Model, geom: pin.GeometryModel) -> None:
+        data, gdata = model.createData(), geom.createData()
+        states = np.random.default_rng(0).uniform(-3.0, 3.0, (3, model.nq))
+        rot, pos = self.frames(states)
+        for k, q in enumerate(states):
+            pin.updateGeometryPlacements(model, data, geom, gdata, q)
+            for b, m in enumerate(gdata.oMg):
+                if not (np.allclose(m.rotation, rot[k, b], atol=1e-9) and np.allclose(m.translation, pos[k, b], atol=1e-9)):
+                    raise SceneError(geom.geometryObjects[b].name, "numpy forward kinematics disagrees with pinocchio")
 
 
 class CollisionScene:
@@ -392,11 +477,15 @@ class CollisionScene:
                 return False
         if len(states) < 2:
             return True
-        dq = np.diff(states, axis=0)
+        # Numpy in blocks of _ROWS rows: it lets the GIL go on larger arrays (collision._Kinematics.frames).
+        segments = len(states) - 1
+        blocks = range(0, segments, _ROWS)
+        dq = np.concatenate([states[i + 1:min(i + _ROWS, segments) + 1] - states[i:min(i + _ROWS, segments)] for i in blocks])
         # One stream of states per density: the cell's, then the volumes' (grouped by their step scale).
         streams: list[tuple[list[int], Callable[[np.ndarray], bool]]] = []
         if is_valid is not None:
-            cell = np.maximum(1, np.ceil(np.abs(dq).max(axis=1) / resolution_rad - 1e-12)).astype(int).tolist()
+            cell = [n for i in blocks for n in
+                    np.maximum(1, np.ceil(np.abs(dq[i:i + _ROWS]).max(axis=1) / resolution_rad - 1e-12)).astype(int).tolist()]
             streams.append((cell, is_valid))
         for scale in sorted({v.step_scale for v in volumes}):
             group = [_stages(v) for v in volumes if v.step_scale == scale]
@@ -405,17 +494,17 @@ class CollisionScene:
                 chk.pose(q)
                 return chk.clear_of(group)
 
-            streams.append((steps.counts(dq, scale).tolist(), clear))
+            streams.append(([n for i in blocks for n in steps.counts(dq[i:i + _ROWS], scale).tolist()], clear))
         count = 0
         for levels in itertools.zip_longest(*(coarse_to_fine(n) for n, _ in streams), fillvalue=()):
             for level, (n, ok) in zip(levels, streams):
-                if not level:
-                    continue
-                k = np.fromiter((k for k, _ in level), dtype=int, count=len(level))
-                u = np.fromiter((i / n[k] for k, i in level), dtype=float, count=len(level))
-                for q in states[k] + dq[k] * u[:, None]:  # the level's states, in one numpy expression
-                    if not ok(q):
-                        return False
+                for j in range(0, len(level), _ROWS):
+                    part = level[j:j + _ROWS]
+                    k = np.fromiter((k for k, _ in part), dtype=int, count=len(part))
+                    u = np.fromiter((i / n[k] for k, i in part), dtype=float, count=len(part))
+                    for q in states[k] + dq[k] * u[:, None]:  # the level's states, a block in one expression
+                        if not ok(q):
+                            return False
                 count += len(level)
             if budget is not None and count >= _BUDGET_EVERY:
                 budget.check("checking a path")
@@ -438,11 +527,14 @@ class CollisionScene:
                 best = min(best, float(d))
         return best
 
-    def posed_shapes(self, arm: str, states: Sequence[np.ndarray]) -> list[list[tuple[str, coal.CollisionGeometry, coal.Transform3s]]]:
-        """The arm's bodies (base, links, attached bodies) posed at each state: (name, coal geometry, world
-        transform), placed by pinocchio in C++ (for swept volumes: ~4x faster than posing them in Python)."""
+    def posed_frames(self, arm: str, states: Sequence[np.ndarray]) -> PosedFrames:
+        """The arm's bodies (base, links, attached bodies) posed at each state, for swept volumes: their names,
+        coal geometries, and world rotations (S, B, 3, 3) and positions (S, B, 3), by a forward kinematics over
+        all states at once in numpy (~1 ms for 500 states, where posing them one by one with pinocchio and
+        reading the placements back cost ~35 us per state)."""
         chk = self._checker(arm, frozenset())
-        return [chk.placements(np.asarray(q, dtype=float)) for q in states]
+        rot, pos = chk.kinematics().frames(np.asarray(states, dtype=float))
+        return PosedFrames(tuple(chk.own_names), tuple(o.geometry for o in chk.gself.geometryObjects), rot, pos)
 
     def volumes_met(self, arm: str, q: np.ndarray, volumes: Sequence[Volume]) -> list[int]:
         """The indices of the volumes the arm (its moving bodies) at q comes into, whatever else it touches."""
@@ -574,6 +666,7 @@ class _ArmChecker:
                 self.self_pairs.append((a, c))
         self.gself_data = self.gself.createData()
         self.gmove_data = self.gmove.createData()
+        self._kinematics: _Kinematics | None = None
         # Bounding-sphere radii about each moving body's placement (boxes, cylinders and spheres are centred there).
         self.move_radii = np.array([b.shape.bounding_radius_m() for b in own if b.name != base])
         self.bpm = pin.BroadPhaseManager_DynamicAABBTreeCollisionManager(self.model, self.gmove, self.gmove_data)
@@ -611,10 +704,11 @@ class _ArmChecker:
         self.move_mgr = None
         self.bpm = None
 
-    def placements(self, q: np.ndarray) -> list[tuple[str, coal.CollisionGeometry, coal.Transform3s]]:
-        pin.updateGeometryPlacements(self.model, self.data, self.gself, self.gself_data, q)
-        return [(name, obj.geometry, coal.Transform3s(m.rotation, m.translation))
-                for name, obj, m in zip(self.own_names, self.gself.geometryObjects, self.gself_data.oMg)]
+    def kinematics(self) -> _Kinematics:
+        """The numpy forward kinematics of the self model (built on first use)."""
+        if self._kinematics is None:
+            self._kinematics = _Kinematics(self.model, self.gself)
+        return self._kinematics
 
     def pose(self, q: np.ndarray) -> None:
         """Place the moving bodies at q (check() does it too, when the self pairs are clear)."""
@@ -632,21 +726,21 @@ class _ArmChecker:
         stages (Volume.stages). The base is not checked: it does not move, and the other arm's own plan kept
         its clearance from it."""
         mgr = self.move_mgr
-        for first, pairs, cb in volumes:
+        for first, parts, cb in volumes:
             data = cb.data
             if first is not None:
                 data.clear()
                 first.collide(mgr, cb)
                 if not data.result.isCollision():
                     continue
-            for coarse, exact in pairs:
-                if coarse is not None:
+            for part in parts:
+                if part.coarse is not None:
                     data.clear()
-                    coarse.collide(mgr, cb)
+                    part.coarse.collide(mgr, cb)
                     if not data.result.isCollision():
                         continue
                 data.clear()
-                exact.collide(mgr, cb)
+                part.exact().collide(mgr, cb)
                 if data.result.isCollision():
                     return False
         return True

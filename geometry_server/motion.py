@@ -40,6 +40,7 @@ from typing import Protocol
 import coal
 import numpy as np
 
+from geometry_server.collision import PosedFrames
 from geometry_server.planner import Trajectory
 from geometry_server.shapes import Shape
 from geometry_server.world import World
@@ -204,15 +205,32 @@ CHUNK_SAMPLES = 16
 A divisor of SECTION_SAMPLES, so that each section has its own chunks."""
 
 
-@dataclass(slots=True)
 class _Section:
-    """SECTION_SAMPLES consecutive samples of a swept volume: their shapes (exact) and chunks (coarse)."""
+    """SECTION_SAMPLES consecutive samples of a swept volume: the boxes of their chunks (`coarse`, built with the
+    volume) and their sampled shapes (`exact()`, built the first time a probe comes within the coarse stage —
+    most sections of a motion never are — once for every thread)."""
 
-    first: int  # index of its first sample
-    objects: list[coal.CollisionObject]
-    chunks: list[coal.CollisionObject]
-    exact: coal.DynamicAABBTreeCollisionManager
-    coarse: coal.DynamicAABBTreeCollisionManager | None
+    def __init__(self, volume: SweptVolume, first: int, last: int, chunks: list[coal.CollisionObject]) -> None:
+        self.first = first
+        self.last = last
+        self.chunks = chunks
+        self.coarse = _tree(chunks) if chunks else None
+        self._volume = volume
+        self._exact: coal.DynamicAABBTreeCollisionManager | None = None
+        self._objects: list[coal.CollisionObject] = []
+
+    def exact(self) -> coal.DynamicAABBTreeCollisionManager:
+        if self._exact is None:
+            with self._volume._lock:
+                if self._exact is None:
+                    self._objects = self._volume._shapes(self.first, self.last)
+                    self._exact = _tree(self._objects)
+        return self._exact
+
+    @property
+    def objects(self) -> list[coal.CollisionObject]:
+        self.exact()
+        return self._objects
 
 
 class SweptVolume:
@@ -268,39 +286,47 @@ class SweptVolume:
         self.final_q = np.array(self.samples[-1], dtype=float)
         self.origin = self
         self._from = 0  # the first section in force (ahead())
-        grow = self.security_m
+        self._lock = threading.Lock()  # building a section's exact stage
         base = world.arms[arm].link_names[0]
-        posed = world.scene.posed_shapes(arm, self.samples)
-        chunked = len(posed) > CHUNK_SAMPLES  # an arm at rest: one sample, nothing to gain
-        frames = _frames(posed) if chunked else None
-        # The base does not move: once is enough, in the last section, which every part ahead keeps.
-        base_obj = next((_grown(coal.CollisionObject(g, tf), grow) for name, g, tf in posed[0] if name == base), None)
+        self._posed = posed = world.scene.posed_frames(arm, self.samples)
+        for g in posed.geometries:
+            g.computeLocalAABB()  # once here, not for each of its thousands of objects
+        self._moving = [b for b, name in enumerate(posed.names) if name != base]
+        self._base = next((b for b, name in enumerate(posed.names) if name == base), None)
+        chunked = len(self.samples) > CHUNK_SAMPLES  # an arm at rest: nothing to gain
         self._sections: list[_Section] = []
-        for first in range(0, len(posed), SECTION_SAMPLES):
-            last = min(first + SECTION_SAMPLES, len(posed))
-            objects = [_grown(coal.CollisionObject(g, tf), grow)
-                       for k in range(first, last) for name, g, tf in posed[k] if name != base]
-            chunks = _chunks(posed, frames, base, first, last, grow) if frames is not None else []
-            if last == len(posed) and base_obj is not None:
-                objects.append(base_obj)
-                if chunks:
-                    chunks.append(base_obj)
-            self._sections.append(_Section(first, objects, chunks, _tree(objects), _tree(chunks) if chunks else None))
-        self._objects = [o for sec in self._sections for o in sec.objects]
-        self.tree = _tree(self._objects)  # the whole volume, exact
+        for first in range(0, len(self.samples), SECTION_SAMPLES):
+            last = min(first + SECTION_SAMPLES, len(self.samples))
+            chunks = _chunks(posed, self._moving, first, last, self.security_m) if chunked else []
+            if chunks and last == len(self.samples) and self._base is not None:
+                chunks.append(self._shape(0, self._base))  # the base, exact: a box of its own
+            self._sections.append(_Section(self, first, last, chunks))
         chunks = [c for sec in self._sections for c in sec.chunks]
         self.coarse = _tree(chunks) if chunks else None  # the whole volume, coarse
+        if self.coarse is None:
+            for sec in self._sections:
+                sec.exact()  # nothing coarse to stop at: every probe goes to the samples
+
+    def _shape(self, k: int, b: int) -> coal.CollisionObject:
+        posed = self._posed
+        return _grown(coal.CollisionObject(posed.geometries[b], posed.rot[k, b], posed.pos[k, b], False), self._grown_m)
+
+    def _shapes(self, first: int, last: int) -> list[coal.CollisionObject]:
+        """The sampled shapes of samples first..last-1 (their AABBs grown by the security margin). The base does
+        not move: once is enough, in the last section, which every part ahead keeps."""
+        out = [self._shape(k, b) for k in range(first, last) for b in self._moving]
+        if last == len(self.samples) and self._base is not None:
+            out.append(self._shape(0, self._base))
+        return out
 
     @property
     def boxes(self) -> int:
         """How many sampled shapes the whole reservation holds."""
-        return len(self._objects)
+        return len(self.samples) * len(self._moving) + (self._base is not None)
 
     @property
     def objects(self) -> list[coal.CollisionObject]:
-        """The posed real shapes in force (their AABBs grown by the security margin)."""
-        if not self._from:
-            return self._objects
+        """The sampled shapes in force (their AABBs grown by the security margin)."""
         return [o for sec in self._sections[self._from:] for o in sec.objects]
 
     @property
@@ -318,15 +344,12 @@ class SweptVolume:
         return 2.0 if self.trajectory is None and self.security_m == self._grown_m else 1.0
 
     @property
-    def stages(self) -> tuple[coal.BroadPhaseCollisionManager | None,
-                              tuple[tuple[coal.BroadPhaseCollisionManager | None, coal.BroadPhaseCollisionManager], ...]]:
-        """(first, [(coarse, exact), ...]), with the callback's security margin: a probe clear of `first` (when
-        not None) is clear of the volume; else it is clear when, for each pair, it is clear of `coarse` (the
-        chunks' boxes, when not None) or of `exact` (the sampled shapes). The whole volume is one pair; the part
-        ahead (`ahead`) is a pair per section in force, after the whole volume's coarse stage."""
-        if not self._from:
-            return None, ((self.coarse, self.tree),)
-        return self.coarse, tuple((sec.coarse, sec.exact) for sec in self._sections[self._from:])
+    def stages(self) -> tuple[coal.BroadPhaseCollisionManager | None, Sequence[_Section]]:
+        """(first, sections), with the callback's security margin: a probe clear of `first` (the whole volume's
+        chunks' boxes, when not None) is clear of the volume; else it is clear when, for each section in force,
+        it is clear of its `coarse` stage (its chunks' boxes, when not None) or of its `exact()` one (its
+        sampled shapes)."""
+        return self.coarse, self._sections[self._from:]
 
     def callback(self) -> coal.CollisionCallBackDefault:
         """A fresh broad-phase callback that applies the security margin (one per thread: it holds results)."""
@@ -337,12 +360,12 @@ class SweptVolume:
     def hits(self, bodies: Sequence[tuple[str, Shape, np.ndarray]]) -> bool:
         """Does any of these posed shapes come closer than security_m to the volume (in force)?"""
         cb = self.callback()
-        first, pairs = self.stages
+        first, sections = self.stages
         for _, shape, pose in bodies:
             obj = _grown(coal.CollisionObject(_geometry(shape), _tf(pose)), 0.0)
             if first is not None and not _meets(first, obj, cb):
                 continue
-            if any((coarse is None or _meets(coarse, obj, cb)) and _meets(exact, obj, cb) for coarse, exact in pairs):
+            if any((sec.coarse is None or _meets(sec.coarse, obj, cb)) and _meets(sec.exact(), obj, cb) for sec in sections):
                 return True
         return False
 
@@ -357,9 +380,9 @@ def _meets(tree: coal.BroadPhaseCollisionManager, obj: coal.CollisionObject, cb:
 
 
 def _grown(obj: coal.CollisionObject, grow_m: float) -> coal.CollisionObject:
-    obj.computeAABB()
-    # The broad phase must hand every pair closer than the security margin to the narrow phase, which applies
-    # the exact margin: grow the box the tree sorts by (getAABB is a reference into obj).
+    """The object with the box the broad phase sorts it by grown by grow_m: the broad phase must hand every pair
+    closer than the security margin to the narrow phase, which applies the exact margin (getAABB is a reference
+    into obj, its AABB computed when it was made)."""
     if grow_m:
         obj.getAABB().expand(grow_m)
     return obj
@@ -370,9 +393,6 @@ def _tree(objects: list[coal.CollisionObject]) -> coal.DynamicAABBTreeCollisionM
     tree.registerObjects(objects)
     tree.setup()
     return tree
-
-
-_CORNERS = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
 
 
 def _half_extents(geometry: coal.CollisionGeometry) -> np.ndarray:
@@ -386,39 +406,27 @@ def _half_extents(geometry: coal.CollisionGeometry) -> np.ndarray:
     raise TypeError(f"no bounding box for {type(geometry).__name__}")
 
 
-def _frames(posed: list[list[tuple[str, coal.CollisionGeometry, coal.Transform3s]]]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Per body: its rotations (S, 3, 3), positions (S, 3) and bounding-box corners (S, 8, 3) at every sample."""
-    out = []
-    for b, (_, geometry, _) in enumerate(posed[0]):
-        rot = np.array([np.asarray(shapes[b][2].getRotation()) for shapes in posed])
-        pos = np.array([np.asarray(shapes[b][2].getTranslation()) for shapes in posed])
-        corners = np.einsum("sij,cj->sci", rot, _CORNERS * _half_extents(geometry)) + pos[:, None, :]
-        out.append((rot, pos, corners))
-    return out
-
-
-def _chunks(posed: list[list[tuple[str, coal.CollisionGeometry, coal.Transform3s]]],
-            frames: list[tuple[np.ndarray, np.ndarray, np.ndarray]], base: str, first: int, last: int,
-            grow_m: float) -> list[coal.CollisionObject]:
+def _chunks(posed: PosedFrames, moving: list[int], first: int, last: int, grow_m: float) -> list[coal.CollisionObject]:
     """The coarse stage of samples first..last-1 of a swept volume: per moving body, one oriented box around
-    its shape at each CHUNK_SAMPLES consecutive samples (in the frame of the chunk's middle sample, around every
-    corner of the body's bounding box at each of them). Every sampled shape lies inside a box of this stage,
+    its shape at each CHUNK_SAMPLES consecutive samples (in the frame of the chunk's middle sample, around the
+    body's bounding box at each of them). Every sampled shape lies inside a box of this stage,
     so a probe farther than the margin from all of them is farther from every sample: the exact check of
     the ~80 sample pairs an arm beside a motion has is then skipped for a few chunk pairs (measured: 94 us
-    -> ~5 us for such a state, 5-16 cm from the samples)."""
+    -> ~5 us for such a state, 5-16 cm from the samples). One chunk and body per numpy operation (~400
+    numbers): numpy lets the GIL go on larger arrays, which costs a thread its turn (collision._Kinematics)."""
     out = []
-    for b, (name, _, _) in enumerate(posed[0]):
-        if name == base:
-            continue
-        rot, pos, corners = frames[b]
+    for b in moving:
+        half = _half_extents(posed.geometries[b])
         for c0 in range(first, last, CHUNK_SAMPLES):
             c1 = min(c0 + CHUNK_SAMPLES, last)
             mid = (c0 + c1) // 2
-            local = (corners[c0:c1].reshape(-1, 3) - pos[mid]) @ rot[mid]
-            lo, hi = local.min(axis=0), local.max(axis=0)
+            r, p = posed.rot[mid, b], posed.pos[mid, b]
+            # each sample's box in the middle sample's frame: centre, and the half sizes of its bounding box there
+            centres = (posed.pos[c0:c1, b] - p) @ r
+            extents = np.abs(r.T @ posed.rot[c0:c1, b]) @ half
+            lo, hi = (centres - extents).min(axis=0), (centres + extents).max(axis=0)
             box = coal.Box(*(hi - lo + 2e-9))  # a hair larger than the corners' box, against rounding on its faces
-            out.append(_grown(coal.CollisionObject(box, coal.Transform3s(rot[mid], pos[mid] + rot[mid] @ ((lo + hi) / 2))),
-                              grow_m))
+            out.append(_grown(coal.CollisionObject(box, r, p + r @ ((lo + hi) / 2)), grow_m))
     return out
 
 

@@ -15,7 +15,7 @@ from geobdi.paths import DEFAULT_CELL_CONFIG
 from geometry_server import abstractions as ab
 from geometry_server.config import load_cell_config
 from geometry_server.motion import STEP_FRACTION, RealClock, SweptVolume, dense_states, dense_steps
-from geometry_server.planner import Trajectory
+from geometry_server.planner import Trajectory, path_valid
 from geometry_server.service import GeometryService
 from geometry_server.shapes import Shape
 from geometry_server.world import World
@@ -207,3 +207,190 @@ def test_both_arms_sent_home_at_once_from_neighbouring_slots_keep_the_margin() -
             assert closest >= floor, f"{case}: {closest * 1e3:.1f} mm apart (rested {rest_m * 1e3:.1f} mm apart)"
             runs += 1
     assert runs == 14
+
+
+def _sample_tree(world: World, arm: str, states, security_m: float) -> coal.DynamicAABBTreeCollisionManager:
+    """The arm's shapes at `states` in one coal tree, posed independently of the reservation's code (its own
+    forward kinematics, abstractions._Geometry), boxes grown for `security_m`: the exact reference."""
+    geo = ab._Geometry(world, arm)
+    tree = coal.DynamicAABBTreeCollisionManager()
+    keep = []
+    for q in states:
+        for g, p in zip(geo.geoms, geo.poses(np.asarray(q, dtype=float))):
+            obj = coal.CollisionObject(g, ab._coal_tf(p))
+            obj.computeAABB()
+            obj.getAABB().expand(security_m)
+            keep.append(obj)
+    tree.registerObjects(keep)
+    tree.setup()
+    tree.keep = keep  # the objects live as long as the tree
+    return tree
+
+
+def _closer_than(tree, point: np.ndarray, radius: float, security_m: float) -> bool:
+    probe = coal.CollisionObject(coal.Sphere(radius), coal.Transform3s(np.eye(3), point))
+    probe.computeAABB()
+    cb = coal.CollisionCallBackDefault()
+    cb.data.request.security_margin = security_m
+    tree.collide(probe, cb)
+    return cb.data.result.isCollision()
+
+
+def test_the_stages_of_a_reservation_decide_as_its_samples_do() -> None:
+    """The chunk boxes and the sections are a broad phase only: for probes all around k2's motion slot5 -> home,
+    at distances around the margin, the reservation answers exactly what its sampled shapes alone answer; the
+    part ahead of an instant (`ahead`) answers what the samples from the one the arm has last passed answer,
+    or what the whole does, never less, and the part the arm has left behind stops counting."""
+    service = _service()
+    _put(service, "k2", "slot5")
+    w = service.world
+    traj = _home_trajectory(service, "k2")
+    sv = SweptVolume(w, "k2", traj, MARGIN_M, dense_steps(w, "k2", service._fine_rad()))
+    first, sections = sv.stages
+    assert first is not None and len(sections) >= 3 and all(s.coarse is not None for s in sections)
+    security = sv.security_m
+    whole = _sample_tree(w, "k2", sv.samples, security)
+    t_mid = traj.duration_s * 0.7
+    i_mid = int(np.searchsorted(sv.sample_times, t_mid, side="right")) - 1
+    ahead = sv.ahead(t_mid)
+    assert ahead.origin is sv and ahead._from > 0 and sv.ahead(None) is sv and sv.ahead(0.0) is sv
+    still = _sample_tree(w, "k2", sv.samples[i_mid:], security)
+    rng = np.random.default_rng(3)
+    radius = 0.002
+    counts = {"in": 0, "out": 0, "left behind": 0}
+    for k in rng.integers(0, len(sv.samples), 60):
+        boxes = w.arms["k2"].collision_boxes(sv.samples[k])
+        for link in ("k2/link_2", "k2/link_3", "k2/link_4", "k2/link_6"):
+            shape, pose = boxes[link]
+            for _ in range(3):
+                direction = rng.normal(size=3)
+                direction /= np.linalg.norm(direction)
+                point = pose[:3, 3] + direction * (np.linalg.norm(shape.size) / 2 + rng.uniform(0.0, 0.08))
+                probe = [("probe", Shape("sphere", (radius,)), _at(point))]
+                truth = _closer_than(whole, point, radius, security)
+                assert sv.hits(probe) == truth, f"{point}: the stages say {not truth}, the samples {truth}"
+                counts["in" if truth else "out"] += 1
+                hit_ahead = ahead.hits(probe)
+                if _closer_than(still, point, radius, security):
+                    assert hit_ahead, f"{point} is by the motion still ahead of k2, yet not in force"
+                assert not hit_ahead or truth
+                counts["left behind"] += truth and not hit_ahead
+    assert counts["in"] >= 50 and counts["out"] >= 50 and counts["left behind"] >= 5, counts
+
+
+def test_an_arm_in_its_motion_is_always_inside_the_part_of_its_reservation_in_force() -> None:
+    """What INT keeps out of while k2 moves (GeometryService._in_force) shrinks as k2 goes on, and always holds
+    k2 where it is: sampled at every world message of its motion home."""
+    service = _service(speed_factor=1.0)
+    _put(service, "k2", "slot5")
+    w = service.world
+    seen: list[int] = []
+    replies: dict = {}
+    mover = threading.Thread(target=lambda: replies.update(
+        k2=service.handle({"kind": "act", "pred": "canMov", "args": ["k2", "curr", "home"]})))
+    mover.start()
+    try:
+        deadline = time.monotonic() + 30
+        while "k2" not in replies:
+            assert time.monotonic() < deadline
+            with w.lock:
+                views = service._in_force()
+                if views:
+                    assert views[0].hits_arm(w, "k2", w.arm_q("k2")), "k2 outside the part of its reservation in force"
+                    seen.append(views[0]._from)
+            time.sleep(0.002)
+    finally:
+        mover.join(60)
+    assert replies["k2"]["ok"], replies["k2"]["reason"]
+    assert len(seen) >= 10 and seen == sorted(seen) and seen[-1] >= 2, seen
+
+
+def test_path_clear_decides_as_every_state_checked_in_turn() -> None:
+    """One coarse-to-fine pass over the cell's states and the volumes' (CollisionScene.path_clear) answers what
+    checking every state in turn answers: path_valid at the planner's fine resolution, then every state at the
+    volume's density against its sampled shapes, for k2 in flight and for k2 at rest."""
+    service = _service()
+    _put(service, "k2", "slot5")
+    w = service.world
+    traj = _home_trajectory(service, "k2")
+    fine = service._fine_rad()
+    moving = SweptVolume(w, "k2", traj, MARGIN_M, dense_steps(w, "k2", fine))
+    resting = SweptVolume.at_rest(w, "k2", MARGIN_M)
+    assert (moving.step_scale, resting.step_scale, resting.with_security(0.01).step_scale) == (1.0, 2.0, 1.0)
+    steps = dense_steps(w, "k1", fine)
+    valid = w.scene.validity_fn("k1")
+    geo = ab._Geometry(w, "k1")
+    rng = np.random.default_rng(5)
+    q0 = w.arm_q("k1")
+    outcomes = set()
+    for volume in (moving, resting):
+        ref = _sample_tree(w, "k2", volume.samples, volume.security_m)
+        cb = coal.CollisionCallBackDefault()
+        cb.data.request.security_margin = volume.security_m
+
+        def clear(q: np.ndarray) -> bool:
+            for g, p in zip(geo.geoms[1:], geo.poses(q)[1:]):  # k1's moving bodies (not its base)
+                obj = coal.CollisionObject(g, ab._coal_tf(p))
+                obj.computeAABB()
+                cb.data.clear()
+                ref.collide(obj, cb)
+                if cb.data.result.isCollision():
+                    return False
+            return True
+
+        for _ in range(12):
+            goal = q0 + rng.uniform(-0.6, 0.6, 6)
+            path = [q0 + (goal - q0) * u for u in np.linspace(0.0, 1.0, 9)]
+            states = []
+            for a, b in zip(path, path[1:]):
+                n = int(steps.counts(np.array([b - a]), volume.step_scale)[0])
+                states += [a + (b - a) * (i / n) for i in range(1, n + 1)]
+            expected = path_valid(valid, path, fine) and clear(path[0]) and all(clear(q) for q in states)
+            got = w.scene.path_clear("k1", path, [volume], steps, is_valid=valid, resolution_rad=fine)
+            assert got == expected, (volume.moving, goal)
+            outcomes.add((volume.moving, got))
+    assert len(outcomes) == 4, outcomes  # clear and blocked paths, beside k2 in flight and at rest
+
+
+def test_int_takes_its_snapshot_over_while_only_a_moving_arm_moved() -> None:
+    """k1's INT reuses its snapshot while only k2, in its reserved motion, has moved (with k2 where it is now,
+    in the snapshot's collision scene too), and takes a new one once anything else changed."""
+    service = _service()
+    _put(service, "k2", "slot5")
+    w = service.world
+    traj = _home_trajectory(service, "k2")
+    with w.lock:
+        service._reservations["k2"] = SweptVolume(w, "k2", traj, MARGIN_M)
+    ask = {"kind": "int", "pred": "canMov", "args": ["k1", "curr", "gr1"]}
+    service.handle(ask)
+    snap = service._snapshots["k1"][1]
+    with w.lock:
+        w.set_arm_q("k2", traj.at(traj.duration_s / 2), in_reservation=True)
+    service.handle(ask)
+    assert service._snapshots["k1"][1] is snap
+    assert np.array_equal(snap.arm_q("k2"), w.arm_q("k2")) and snap.version == w.version
+    for link in w.arms["k2"].link_names:
+        assert np.allclose(snap.scene.body_pose(link), w.scene.body_pose(link), atol=1e-12)
+    with w.lock:
+        del service._reservations["k2"]
+    assert service.handle({"kind": "set_q", "arm": "k2", "q": "home"})["ok"]
+    service.handle(ask)
+    assert service._snapshots["k1"][1] is not snap
+
+
+def test_posed_frames_agree_with_pinocchio_with_a_tool_on_the_flange() -> None:
+    """The swept volumes' forward kinematics (numpy, all states at once) puts every body, the tool k1 carries
+    included, where pinocchio does."""
+    import pinocchio as pin
+
+    w = _service().world
+    states = np.random.default_rng(2).uniform(-2.5, 2.5, (20, 6))
+    posed = w.scene.posed_frames("k1", states)
+    chk = w.scene._checker("k1", frozenset())
+    assert "gr5" in posed.names and posed.rot.shape == (20, len(posed.names), 3, 3)
+    data, gdata = chk.model.createData(), chk.gself.createData()
+    for k, q in enumerate(states):
+        pin.updateGeometryPlacements(chk.model, data, chk.gself, gdata, q)
+        for b, m in enumerate(gdata.oMg):
+            assert np.allclose(m.rotation, posed.rot[k, b], atol=1e-9)
+            assert np.allclose(m.translation, posed.pos[k, b], atol=1e-9)
