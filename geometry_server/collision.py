@@ -47,7 +47,7 @@ import itertools
 import logging
 import math
 from collections import OrderedDict
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -57,7 +57,7 @@ import pinocchio as pin
 
 from bus.errors import GeobdiError
 from geometry_server.budget import Budget
-from geometry_server.planner import coarse_to_fine
+from geometry_server.planner import bisection_order, coarse_to_fine
 from geometry_server.robots import Arm
 from geometry_server.shapes import Shape
 
@@ -95,13 +95,17 @@ class Volume(Protocol):
     """A space an arm must keep out of (motion.SweptVolume): its `stages`, coal broad-phase trees (first, parts)
     — a probe clear of `first` (None: no such stage) is clear of the volume, else it is clear when it is clear
     of the `coarse` or of the `exact()` tree of every part —, the density a path is checked at against it, its
-    objects, and the callback that applies its security margin."""
+    objects, the callback that applies its security margin, and an outer stage for groups of states (path_clear)."""
 
     stages: tuple[_Tree | None, Sequence[VolumePart]]
     step_scale: float  # a path is checked against it at steps this many times Steps' (motion.SweptVolume.step_scale)
+    outer: _Tree  # holds the whole volume, its boxes grown for security + reach_m (motion.SweptVolume.outer)
+    reach_m: float
     objects: Sequence[coal.CollisionObject]
 
     def callback(self) -> coal.CollisionCallBackDefault: ...
+
+    def outer_callback(self) -> coal.CollisionCallBackDefault: ...
 
 
 _Stages = tuple[_Tree | None, Sequence[VolumePart], coal.CollisionCallBackDefault]
@@ -115,9 +119,11 @@ def _stages(volume: Volume) -> _Stages:
 
 class Steps(Protocol):
     """Steps per joint-space segment (motion.DenseSteps): `counts(dq, scale)` for the segments of rows dq (q1 - q0),
-    with steps `scale` times longer."""
+    with steps `scale` times longer, and `travel(dq)`, a bound on how far any point of the arm moves on each."""
 
     def counts(self, dq: np.ndarray, scale: float = 1.0) -> np.ndarray: ...
+
+    def travel(self, dq: np.ndarray) -> np.ndarray: ...
 
 
 @dataclass(slots=True)
@@ -148,25 +154,6 @@ def motion_steps(q0: np.ndarray, q1: np.ndarray, resolution_rad: float) -> int:
     """Number of equal segments so that no joint moves more than resolution_rad between checks."""
     span = float(np.max(np.abs(np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float))))
     return max(1, math.ceil(span / resolution_rad - 1e-12))
-
-
-def _bisection_order(n: int) -> list[int]:
-    # Midpoints first: a colliding motion usually collides somewhere in the middle, so this rejects early.
-    order: list[int] = [n]
-    seen = {0, n}
-    queue = [(0, n)]
-    while queue:
-        nxt = []
-        for lo, hi in queue:
-            if hi - lo < 2:
-                continue
-            mid = (lo + hi) // 2
-            if mid not in seen:
-                seen.add(mid)
-                order.append(mid)
-            nxt.extend(((lo, mid), (mid, hi)))
-        queue = nxt
-    return order
 
 
 @dataclass(frozen=True, slots=True)
@@ -433,7 +420,7 @@ class CollisionScene:
         chk = self._checker(arm, frozenset(ignore))
         if check_start and not chk.check(q0):
             return False
-        return all(chk.check(q0 + dq * (i / n)) for i in _bisection_order(n))
+        return all(chk.check(q0 + dq * (i / n)) for i in bisection_order(n))
 
     def validity_fn(self, arm: str, ignore: frozenset[str] = frozenset(), clear: Sequence[Volume] = ()):
         """A `q -> bool` closure for the planner with the checker lookup hoisted out of the hot loop.
@@ -457,14 +444,19 @@ class CollisionScene:
                    is_valid: Callable[[np.ndarray], bool] | None = None, resolution_rad: float = 0.0,
                    budget: Budget | None = None) -> bool:
         """The arm keeps out of every volume along the joint-space polyline `path`, each volume checked at
-        `steps.counts(dq, volume.step_scale)` equal steps per segment (each state against the volume's stages:
-        far from a volume, its coarse stage answers in a few microseconds).
+        `steps.counts(dq, volume.step_scale)` equal steps per segment.
+
+        The steps of a segment go in groups whose states lie within `reach_m` (of the volumes) of the group's
+        middle one, for every point of the arm (steps.travel bounds it): a group whose middle state is farther
+        than security + reach from the volume's `outer` stage (which holds all of it) is clear, every state of
+        it, at one check; only a group closer than that has its states checked, each against the volume's
+        stages. Far from a volume most of a path is groups, close to it states, as before.
 
         With `is_valid`, also every state at most `resolution_rad` apart per joint passes it, as in
         planner.path_valid (the arm against the cell). All are checked in one pass, coarse to fine over the
-        whole path (planner.coarse_to_fine), level by level, the cell's states then the volumes': a path
-        blocked by any is refused after a few states, not after every state before the block. `budget`
-        is looked at every _BUDGET_EVERY states."""
+        whole path (planner.coarse_to_fine), level by level, the volumes' groups then the cell's states: a
+        path blocked by any is refused after a few checks, not after every state before the block. `budget`
+        is looked at every _BUDGET_EVERY checks."""
         if not volumes and is_valid is None:
             return True
         chk = self._checker(arm, frozenset())
@@ -481,35 +473,76 @@ class CollisionScene:
         segments = len(states) - 1
         blocks = range(0, segments, _ROWS)
         dq = np.concatenate([states[i + 1:min(i + _ROWS, segments) + 1] - states[i:min(i + _ROWS, segments)] for i in blocks])
-        # One stream of states per density: the cell's, then the volumes' (grouped by their step scale).
-        streams: list[tuple[list[int], Callable[[np.ndarray], bool]]] = []
-        if is_valid is not None:
-            cell = [n for i in blocks for n in
-                    np.maximum(1, np.ceil(np.abs(dq[i:i + _ROWS]).max(axis=1) / resolution_rad - 1e-12)).astype(int).tolist()]
-            streams.append((cell, is_valid))
+
+        def per_segment(f: Callable[[np.ndarray], np.ndarray]) -> list:
+            return [x for i in blocks for x in f(dq[i:i + _ROWS]).tolist()]
+
+        # One stream of levels per density: the volumes' (by their step scale; a group's check is the cheaper),
+        # then the cell's states.
+        streams: list[Iterator[tuple[Callable[[int, int], bool], list[tuple[int, int]]]]] = []
+        travel = per_segment(steps.travel) if volumes else []
         for scale in sorted({v.step_scale for v in volumes}):
-            group = [_stages(v) for v in volumes if v.step_scale == scale]
+            group = [v for v in volumes if v.step_scale == scale]
+            streams.append(self._group_levels(chk, states, dq, per_segment(lambda d: steps.counts(d, scale)), travel, group))
+        if is_valid is not None:
+            cell = per_segment(lambda d: np.maximum(1, np.ceil(np.abs(d).max(axis=1) / resolution_rad - 1e-12)).astype(int))
 
-            def clear(q: np.ndarray, group: list[_Stages] = group) -> bool:
-                chk.pose(q)
-                return chk.clear_of(group)
+            def cell_ok(k: int, i: int) -> bool:
+                return is_valid(states[k] + dq[k] * (i / cell[k]))
 
-            streams.append(([n for i in blocks for n in steps.counts(dq[i:i + _ROWS], scale).tolist()], clear))
+            streams.append((cell_ok, level) for level in coarse_to_fine(cell))
         count = 0
-        for levels in itertools.zip_longest(*(coarse_to_fine(n) for n, _ in streams), fillvalue=()):
-            for level, (n, ok) in zip(levels, streams):
-                for j in range(0, len(level), _ROWS):
-                    part = level[j:j + _ROWS]
-                    k = np.fromiter((k for k, _ in part), dtype=int, count=len(part))
-                    u = np.fromiter((i / n[k] for k, i in part), dtype=float, count=len(part))
-                    for q in states[k] + dq[k] * u[:, None]:  # the level's states, a block in one expression
-                        if not ok(q):
-                            return False
+        for levels in itertools.zip_longest(*streams, fillvalue=None):
+            for item in levels:
+                if item is None:
+                    continue
+                ok, level = item
+                for k, i in level:
+                    if not ok(k, i):
+                        return False
                 count += len(level)
             if budget is not None and count >= _BUDGET_EVERY:
                 budget.check("checking a path")
                 count = 0
         return True
+
+    @staticmethod
+    def _group_levels(chk: _ArmChecker, states: np.ndarray, dq: np.ndarray, n: list[int], travel: list[float],
+                      volumes: Sequence[Volume]) -> Iterator[tuple[Callable[[int, int], bool], list[tuple[int, int]]]]:
+        """path_clear's levels for volumes of one step scale: every group's outer check (and, when it is not clear at
+        once, its middle state), coarse to fine over the path, then the other states of the groups that were not
+        clear at once, coarse to fine over those groups."""
+        stages = [_stages(v) for v in volumes]
+        outer = [(v.outer, v.outer_callback()) for v in volumes]
+        reach = min(v.reach_m for v in volumes)
+        # group size: (size - 1) / 2 steps of travel[k] / n[k] from its middle state to its ends, at most reach
+        size = [n_k if t <= 0 else max(1, min(n_k, 1 + int(2.0 * reach * n_k / t))) for n_k, t in zip(n, travel)]
+        near: list[tuple[int, int, int, int]] = []  # (segment, first, last, middle step) of the groups to check state by state
+
+        def group_ok(k: int, j: int) -> bool:
+            first = (j - 1) * size[k] + 1
+            last = min(j * size[k], n[k])
+            mid = (first + last) // 2
+            chk.pose(states[k] + dq[k] * (mid / n[k]))
+            if chk.clear_of_outer(outer):
+                return True  # the whole group, at one check
+            # Close to a volume: its middle state now (a path into a volume is refused at once), the others later.
+            near.append((k, first, last, mid))
+            return chk.clear_of(stages)
+
+        for level in coarse_to_fine([-(-n_k // g) for n_k, g in zip(n, size)]):
+            yield group_ok, level
+
+        def state_ok(g: int, i: int) -> bool:
+            k, first, _, mid = near[g]
+            step = first - 1 + i
+            if step == mid:
+                return True  # checked with its group
+            chk.pose(states[k] + dq[k] * (step / n[k]))
+            return chk.clear_of(stages)
+
+        for level in coarse_to_fine([last - first + 1 for _, first, last, _ in near]):
+            yield state_ok, level
 
     def distance_to(self, arm: str, q: np.ndarray, volume: Volume) -> float:
         """The distance from the arm's moving bodies at q to the nearest body of the volume (<= 0: they
@@ -743,6 +776,17 @@ class _ArmChecker:
                 part.exact().collide(mgr, cb)
                 if data.result.isCollision():
                     return False
+        return True
+
+    def clear_of_outer(self, outer: Sequence[tuple[_Tree, coal.CollisionCallBackDefault]]) -> bool:
+        """The moving bodies as last posed keep farther than security + reach from each volume's outer stage,
+        given as (tree, callback with that margin) (Volume.outer)."""
+        mgr = self.move_mgr
+        for tree, cb in outer:
+            cb.data.clear()
+            tree.collide(mgr, cb)
+            if cb.data.result.isCollision():
+                return False
         return True
 
     def moved(self, bodies: list[_Body]) -> None:

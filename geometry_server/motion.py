@@ -156,6 +156,10 @@ class DenseSteps:
         d = np.abs(np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float))
         return max(1, math.ceil(max(float(d.max()) / self.fine_rad, float(d @ self.levers_m) / self.step_m) - 1e-12))
 
+    def travel(self, dq: np.ndarray) -> np.ndarray:
+        """travel_m for many segments at once (dq holds one q1 - q0 per row)."""
+        return np.abs(np.asarray(dq, dtype=float)) @ self.levers_m
+
     def counts(self, dq: np.ndarray, scale: float = 1.0) -> np.ndarray:
         """__call__ for many segments at once (dq holds one q1 - q0 per row), with steps `scale` times longer."""
         d = np.abs(np.asarray(dq, dtype=float))
@@ -199,6 +203,10 @@ def dense_timed_states(trajectory: Trajectory, steps: DenseSteps) -> tuple[list[
 SECTION_SAMPLES = 64
 """Consecutive samples of a reservation one of its sections holds: what SweptVolume.ahead drops, whole, once
 the moving arm has passed it."""
+
+REACH_FRACTION = 1.0
+"""reach_m / m: how far the states of a path may be from the middle of their group (CollisionScene.path_clear),
+and how much more the boxes of a volume's outer stage are grown for it."""
 
 CHUNK_SAMPLES = 16
 """Consecutive samples of a body that one box of a reservation's coarse stage covers (SweptVolume.stages).
@@ -287,6 +295,8 @@ class SweptVolume:
         self.origin = self
         self._from = 0  # the first section in force (ahead())
         self._lock = threading.Lock()  # building a section's exact stage
+        self.reach_m = REACH_FRACTION * margin_m
+        outer_grow = self.security_m + self.reach_m  # the boxes of the outer stage, for path_clear's groups
         base = world.arms[arm].link_names[0]
         self._posed = posed = world.scene.posed_frames(arm, self.samples)
         for g in posed.geometries:
@@ -297,26 +307,31 @@ class SweptVolume:
         self._sections: list[_Section] = []
         for first in range(0, len(self.samples), SECTION_SAMPLES):
             last = min(first + SECTION_SAMPLES, len(self.samples))
-            chunks = _chunks(posed, self._moving, first, last, self.security_m) if chunked else []
+            chunks = _chunks(posed, self._moving, first, last, outer_grow) if chunked else []
             if chunks and last == len(self.samples) and self._base is not None:
-                chunks.append(self._shape(0, self._base))  # the base, exact: a box of its own
+                chunks.append(self._shape(0, self._base, outer_grow))  # the base, exact: a box of its own
             self._sections.append(_Section(self, first, last, chunks))
         chunks = [c for sec in self._sections for c in sec.chunks]
         self.coarse = _tree(chunks) if chunks else None  # the whole volume, coarse
         if self.coarse is None:
+            # Nothing coarse to stop at (an arm at rest: one sample): every probe goes to the samples, whose boxes
+            # are grown for the outer stage too.
             for sec in self._sections:
-                sec.exact()  # nothing coarse to stop at: every probe goes to the samples
+                sec._objects = self._shapes(sec.first, sec.last, outer_grow)
+                sec._exact = _tree(sec._objects)
+        self.outer = self.coarse if self.coarse is not None else self._sections[0].exact()
 
-    def _shape(self, k: int, b: int) -> coal.CollisionObject:
+    def _shape(self, k: int, b: int, grow_m: float) -> coal.CollisionObject:
         posed = self._posed
-        return _grown(coal.CollisionObject(posed.geometries[b], posed.rot[k, b], posed.pos[k, b], False), self._grown_m)
+        return _grown(coal.CollisionObject(posed.geometries[b], posed.rot[k, b], posed.pos[k, b], False), grow_m)
 
-    def _shapes(self, first: int, last: int) -> list[coal.CollisionObject]:
-        """The sampled shapes of samples first..last-1 (their AABBs grown by the security margin). The base does
-        not move: once is enough, in the last section, which every part ahead keeps."""
-        out = [self._shape(k, b) for k in range(first, last) for b in self._moving]
+    def _shapes(self, first: int, last: int, grow_m: float | None = None) -> list[coal.CollisionObject]:
+        """The sampled shapes of samples first..last-1 (their AABBs grown by the security margin, or grow_m). The
+        base does not move: once is enough, in the last section, which every part ahead keeps."""
+        grow = self._grown_m if grow_m is None else grow_m
+        out = [self._shape(k, b, grow) for k in range(first, last) for b in self._moving]
         if last == len(self.samples) and self._base is not None:
-            out.append(self._shape(0, self._base))
+            out.append(self._shape(0, self._base, grow))
         return out
 
     @property
@@ -355,6 +370,14 @@ class SweptVolume:
         """A fresh broad-phase callback that applies the security margin (one per thread: it holds results)."""
         cb = coal.CollisionCallBackDefault()
         cb.data.request.security_margin = self.security_m
+        return cb
+
+    def outer_callback(self) -> coal.CollisionCallBackDefault:
+        """A fresh callback for `outer`: the security margin + reach_m. A probe clear of `outer` with it is farther
+        than that from the whole volume (the part in force included), so any probe within reach_m of it (every
+        point) is clear of the volume: a group of states of a path at one check (CollisionScene.path_clear)."""
+        cb = coal.CollisionCallBackDefault()
+        cb.data.request.security_margin = self.security_m + self.reach_m
         return cb
 
     def hits(self, bodies: Sequence[tuple[str, Shape, np.ndarray]]) -> bool:

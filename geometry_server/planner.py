@@ -35,7 +35,9 @@ server's stop) is looked at while it plans.
 
 from __future__ import annotations
 
+import bisect
 import functools
+import itertools
 import logging
 import math
 import threading
@@ -60,6 +62,7 @@ __all__ = [
     "time_parameterise",
     "interpolate_path",
     "coarse_to_fine",
+    "bisection_order",
 ]
 
 log = logging.getLogger(__name__)
@@ -222,19 +225,29 @@ _BUDGET_EVERY = 64  # states between two looks at the budget (~1-3 ms of checks)
 
 
 def coarse_to_fine(counts: Sequence[int]) -> Iterator[list[tuple[int, int]]]:
-    """Every step i (1..counts[k]) of every segment k of a path, coarse to fine over the whole path, level by
-    level: every segment's end first, then every midpoint, then the quarter points, and so on.
+    """Every step i (1..counts[k]) of every segment k of a path, coarse to fine over the whole path: a bisection
+    of all its steps taken together (the last one, the middle one, the quarters, ...), in rounds of 1, 2, 4, ...
+    steps, as (segment, step) pairs.
 
     Why: a path that is blocked is usually blocked over a stretch, which this order meets after a handful
     of states, where segment after segment (each midpoint-first) checks every state before the stretch
     (measured: 240-400 states for a straight line into a motion's reservation). A valid path costs the same."""
-    orders = [_bisection_order(n) for n in counts]
-    for level in range(max((len(o) for o in orders), default=0)):
-        yield [(k, order[level]) for k, order in enumerate(orders) if level < len(order)]
+    total = sum(counts)
+    ends = list(itertools.accumulate(counts))
+    order = bisection_order(total) if total else ()
+    start, size = 0, 1
+    while start < total:
+        out = []
+        for g in order[start:start + size]:
+            k = bisect.bisect_left(ends, g)
+            out.append((k, g - ends[k] + counts[k]))
+        yield out
+        start += size
+        size *= 2
 
 
-@functools.lru_cache(maxsize=512)
-def _bisection_order(n: int) -> tuple[int, ...]:
+@functools.lru_cache(maxsize=1024)
+def bisection_order(n: int) -> tuple[int, ...]:
     """1..n with n first, then midpoints of ever finer halvings."""
     order, seen, spans = [n], {0, n}, [(0, n)]
     while spans:
