@@ -311,15 +311,26 @@ class SweptVolume:
             if chunks and last == len(self.samples) and self._base is not None:
                 chunks.append(self._shape(0, self._base, outer_grow))  # the base, exact: a box of its own
             self._sections.append(_Section(self, first, last, chunks))
-        chunks = [c for sec in self._sections for c in sec.chunks]
-        self.coarse = _tree(chunks) if chunks else None  # the whole volume, coarse
-        if self.coarse is None:
+        # The chunks of the sections from each one on, in one tree each: what is in force from that section on
+        # (ahead()), coarse.
+        self._coarse = [_tree([c for sec in self._sections[k:] for c in sec.chunks]) for k in range(len(self._sections))] \
+            if chunked else []
+        if not chunked:
             # Nothing coarse to stop at (an arm at rest: one sample): every probe goes to the samples, whose boxes
             # are grown for the outer stage too.
             for sec in self._sections:
                 sec._objects = self._shapes(sec.first, sec.last, outer_grow)
                 sec._exact = _tree(sec._objects)
-        self.outer = self.coarse if self.coarse is not None else self._sections[0].exact()
+
+    @property
+    def coarse(self) -> coal.BroadPhaseCollisionManager | None:
+        """The chunks' boxes of the part in force in one tree (None: an arm at rest, no coarse stage)."""
+        return self._coarse[self._from] if self._coarse else None
+
+    @property
+    def outer(self) -> coal.BroadPhaseCollisionManager:
+        """A tree that holds the part in force, its boxes grown for security_m + reach_m (outer_callback)."""
+        return self._coarse[self._from] if self._coarse else self._sections[0].exact()
 
     def _shape(self, k: int, b: int, grow_m: float) -> coal.CollisionObject:
         posed = self._posed
@@ -360,9 +371,9 @@ class SweptVolume:
 
     @property
     def stages(self) -> tuple[coal.BroadPhaseCollisionManager | None, Sequence[_Section]]:
-        """(first, sections), with the callback's security margin: a probe clear of `first` (the whole volume's
-        chunks' boxes, when not None) is clear of the volume; else it is clear when, for each section in force,
-        it is clear of its `coarse` stage (its chunks' boxes, when not None) or of its `exact()` one (its
+        """(first, sections), with the callback's security margin: a probe clear of `first` (the chunks' boxes of
+        the part in force, when not None) is clear of the volume; else it is clear when, for each section in
+        force, it is clear of its `coarse` stage (its chunks' boxes, when not None) or of its `exact()` one (its
         sampled shapes)."""
         return self.coarse, self._sections[self._from:]
 
@@ -374,8 +385,8 @@ class SweptVolume:
 
     def outer_callback(self) -> coal.CollisionCallBackDefault:
         """A fresh callback for `outer`: the security margin + reach_m. A probe clear of `outer` with it is farther
-        than that from the whole volume (the part in force included), so any probe within reach_m of it (every
-        point) is clear of the volume: a group of states of a path at one check (CollisionScene.path_clear)."""
+        than that from the part in force, so any probe within reach_m of it (every point) is clear of the volume:
+        a group of states of a path at one check (CollisionScene.path_clear)."""
         cb = coal.CollisionCallBackDefault()
         cb.data.request.security_margin = self.security_m + self.reach_m
         return cb
