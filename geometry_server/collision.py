@@ -61,7 +61,7 @@ from geometry_server.planner import bisection_order, coarse_to_fine
 from geometry_server.robots import Arm
 from geometry_server.shapes import Shape
 
-__all__ = ["CollisionScene", "PosedFrames", "SceneError", "Shape", "motion_steps"]
+__all__ = ["CollisionScene", "PosedFrames", "SceneError", "Shape", "group_sizes", "motion_steps"]
 
 log = logging.getLogger(__name__)
 
@@ -99,7 +99,7 @@ class Volume(Protocol):
 
     stages: tuple[_Tree | None, Sequence[VolumePart]]
     step_scale: float  # a path is checked against it at steps this many times Steps' (motion.SweptVolume.step_scale)
-    outer: _Tree  # holds the whole volume, its boxes grown for security + reach_m (motion.SweptVolume.outer)
+    outer: _Tree  # holds the part in force, its boxes grown for security + reach_m (motion.SweptVolume.outer)
     reach_m: float
     objects: Sequence[coal.CollisionObject]
 
@@ -154,6 +154,18 @@ def motion_steps(q0: np.ndarray, q1: np.ndarray, resolution_rad: float) -> int:
     """Number of equal segments so that no joint moves more than resolution_rad between checks."""
     span = float(np.max(np.abs(np.asarray(q1, dtype=float) - np.asarray(q0, dtype=float))))
     return max(1, math.ceil(span / resolution_rad - 1e-12))
+
+
+def group_sizes(n: Sequence[int], travel: Sequence[float], reach_m: float) -> list[int]:
+    """Per segment of n[k] equal steps on which no point of the arm moves more than travel[k] in all: how many
+    consecutive steps a group of path_clear holds, so that no point of the arm at any of them is farther than
+    reach_m from where it is at the group's middle step ((first + last) // 2): at most reach_m / (travel / n)
+    steps on either side."""
+    out = []
+    for n_k, t in zip(n, travel):
+        side = n_k if t <= 0 else int(reach_m * n_k / t)  # whole steps that fit in reach_m (rounded down)
+        out.append(max(1, min(n_k, 1 + 2 * side)))
+    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -514,9 +526,7 @@ class CollisionScene:
         clear at once, coarse to fine over those groups."""
         stages = [_stages(v) for v in volumes]
         outer = [(v.outer, v.outer_callback()) for v in volumes]
-        reach = min(v.reach_m for v in volumes)
-        # group size: (size - 1) / 2 steps of travel[k] / n[k] from its middle state to its ends, at most reach
-        size = [n_k if t <= 0 else max(1, min(n_k, 1 + int(2.0 * reach * n_k / t))) for n_k, t in zip(n, travel)]
+        size = group_sizes(n, travel, min(v.reach_m for v in volumes))
         near: list[tuple[int, int, int, int]] = []  # (segment, first, last, middle step) of the groups to check state by state
 
         def group_ok(k: int, j: int) -> bool:
@@ -700,8 +710,6 @@ class _ArmChecker:
         self.gself_data = self.gself.createData()
         self.gmove_data = self.gmove.createData()
         self._kinematics: _Kinematics | None = None
-        # Bounding-sphere radii about each moving body's placement (boxes, cylinders and spheres are centred there).
-        self.move_radii = np.array([b.shape.bounding_radius_m() for b in own if b.name != base])
         self.bpm = pin.BroadPhaseManager_DynamicAABBTreeCollisionManager(self.model, self.gmove, self.gmove_data)
         self.move_mgr = self.bpm.getManager()
 
@@ -748,11 +756,6 @@ class _ArmChecker:
         pin.forwardKinematics(self.model, self.data, q)
         pin.updateGeometryPlacements(self.model, self.data, self.gmove, self.gmove_data)
         self.bpm.update(False)
-
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """A box around the moving bodies as last posed (their bounding spheres)."""
-        c = np.array([m.translation for m in self.gmove_data.oMg])
-        return (c - self.move_radii[:, None]).min(axis=0), (c + self.move_radii[:, None]).max(axis=0)
 
     def clear_of(self, volumes: Sequence[_Stages]) -> bool:
         """The moving bodies as last posed (by check() or pose()) keep out of every volume, given as its

@@ -13,6 +13,7 @@ import pytest
 
 from geobdi.paths import DEFAULT_CELL_CONFIG
 from geometry_server import abstractions as ab
+from geometry_server.collision import group_sizes
 from geometry_server.config import load_cell_config
 from geometry_server.motion import STEP_FRACTION, RealClock, SweptVolume, dense_states, dense_steps
 from geometry_server.planner import Trajectory, path_valid
@@ -394,3 +395,21 @@ def test_posed_frames_agree_with_pinocchio_with_a_tool_on_the_flange() -> None:
         for b, m in enumerate(gdata.oMg):
             assert np.allclose(m.rotation, posed.rot[k, b], atol=1e-9)
             assert np.allclose(m.translation, posed.pos[k, b], atol=1e-9)
+
+
+def test_a_group_of_states_stays_within_reach_of_its_middle_state() -> None:
+    """path_clear clears a group of states at one check of its middle state against the volume grown by reach:
+    every state of every group (as path_clear cuts them) lies within reach of that middle state, whatever the
+    steps and the travel of the segment."""
+    rng = np.random.default_rng(11)
+    n = [int(x) for x in rng.integers(1, 60, 200)]
+    travel = [float(x) for x in rng.choice([0.0, 1e-4, 0.003, 0.02, 0.19, 0.5], 200)]
+    reach = 0.02
+    sizes = group_sizes(n, travel, reach)
+    for n_k, t, size in zip(n, travel, sizes):
+        assert 1 <= size <= n_k
+        for first in range(1, n_k + 1, size):
+            last = min(first + size - 1, n_k)
+            mid = (first + last) // 2
+            assert max(mid - first, last - mid) * t / n_k <= reach + 1e-15, (n_k, t, size)
+    assert max(sizes) > 1  # groups do form where the arm moves little per step
