@@ -12,8 +12,11 @@ and every reservation in force and reserves, in one step (service.GeometryServic
 at every instant each moving arm is inside its own reservation, and every other arm's path was
 checked against it: a moving arm and an arm that moved while it moved never come closer than m. A
 reservation ends when its motion ends (the arm then rests at its final configuration, which the
-reservation contained). Planning against the whole trajectory rather than its remaining part is
-conservative; it keeps the argument simple and needs no time in the check.
+reservation contained). A plan keeps out of the part of each reservation still ahead of its arm
+(SweptVolume.ahead: the sections from the one that holds the last sample at or before the pose the motion
+last published, service.GeometryService._in_force): the arm goes only forward along its trajectory, so
+it never comes back into the part it has left, and act's re-check under the lock, later, sees a part
+ahead that lies inside the one the plan was made against.
 
 Discretisation, and why the reservation is not coarser than it must be: a reservation holds the
 arm's real collision shapes at sampled configurations, and a probe counts as inside it when it comes
@@ -23,7 +26,20 @@ point of an arm moves between two consecutive states (`dense_steps`: each joint 
 conservative lever arm from that joint to the arm's far end); the reservation is sampled at those
 states, and a plan is verified at the same density. So every point of a real motion is within δ/2 of
 a sampled state, every point of the other arm's real path within δ/2 of a checked one, and the two
-keep m between them, not more.
+keep m between them, not more. An arm at rest is its one exact sample: a path is checked against it at
+2δ (every point within δ of a checked state: m + δ - δ = m; SweptVolume.step_scale).
+
+Why the check is cheap, with the same answers: a reservation is ~3400 sampled shapes, and a path beside
+it has ~20 states per joint-space segment. Its stages (SweptVolume.stages) are a broad phase only: one
+oriented box per body around CHUNK_SAMPLES consecutive samples (for a state 5-16 cm from the samples, a few
+us instead of ~94 us for the ~80 sample pairs the AABB tree hands on), in sections of SECTION_SAMPLES
+samples whose sampled shapes are built the first time a probe comes within their boxes (most never are)
+and which ahead() drops once passed, with a tree of the boxes in force from each section on. Along a
+path (collision.CollisionScene.path_clear) the states go in groups within reach_m of their middle one:
+one check against the boxes grown by reach_m clears a group, only a group closer than that is checked
+state by state. Every numpy operation of the build holds fewer than ~500 numbers: numpy lets the GIL go
+on larger ones, which cost the building thread hundreds of milliseconds beside a planning INT
+(collision._Kinematics.frames).
 """
 
 from __future__ import annotations
@@ -445,8 +461,8 @@ def _chunks(posed: PosedFrames, moving: list[int], first: int, last: int, grow_m
     its shape at each CHUNK_SAMPLES consecutive samples (in the frame of the chunk's middle sample, around the
     body's bounding box at each of them). Every sampled shape lies inside a box of this stage,
     so a probe farther than the margin from all of them is farther from every sample: the exact check of
-    the ~80 sample pairs an arm beside a motion has is then skipped for a few chunk pairs (measured: 94 us
-    -> ~5 us for such a state, 5-16 cm from the samples). One chunk and body per numpy operation (~400
+    the ~80 sample pairs an arm beside a motion has is then skipped for a few chunk pairs (measured for states
+    5-16 cm from the samples: ~94 us -> a few us). One chunk and body per numpy operation (~400
     numbers): numpy lets the GIL go on larger arrays, which costs a thread its turn (collision._Kinematics)."""
     out = []
     for b in moving:
