@@ -35,17 +35,19 @@ API (contract: /work/notes/geometry-interface.md):
     allow(a, b) / disallow(a, b) / allowed_pairs()
     set_arm_q(arm, q) / arm_q(arm) / arm_bodies(arm)
     is_valid(arm, q, ignore) / colliding_pairs(arm, q, ignore) / motion_valid(arm, q0, q1, resolution_rad, ignore)
-    validity_fn(arm, ignore, clear) / path_clear(arm, path, volumes, steps) / volumes_met(arm, q, volumes) / distance_to(arm, q, volume)
-    posed_shapes(arm, states)                     the arm's coal geometries posed at many states (swept volumes)
+    validity_fn(arm, ignore, clear) / path_clear(arm, path, volumes, steps, is_valid, resolution_rad, budget)
+    volumes_met(arm, q, volumes) / distance_to(arm, q, volume)
+    posed_frames(arm, states) -> PosedFrames     the arm's coal geometries posed at many states (swept volumes)
     clone()
 """
 
 from __future__ import annotations
 
+import itertools
 import logging
 import math
 from collections import OrderedDict
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -54,14 +56,19 @@ import numpy as np
 import pinocchio as pin
 
 from bus.errors import GeobdiError
+from geometry_server.budget import Budget
+from geometry_server.planner import bisection_order, coarse_to_fine
 from geometry_server.robots import Arm
 from geometry_server.shapes import Shape
 
-__all__ = ["CollisionScene", "SceneError", "Shape", "motion_steps"]
+__all__ = ["CollisionScene", "PosedFrames", "SceneError", "Shape", "group_sizes", "motion_steps"]
 
 log = logging.getLogger(__name__)
 
 _MAX_CACHED_CHECKERS = 32
+_ROWS = 64  # rows of joint vectors per numpy operation in path_clear: 384 numbers, under numpy's GIL threshold
+FK_BATCH = 24  # states per numpy operation in _Kinematics.frames: 24 * 16 numbers, under numpy's GIL threshold
+_BUDGET_EVERY = 64  # states path_clear checks between two looks at the budget
 
 
 class SceneError(GeobdiError):
@@ -73,24 +80,50 @@ class SceneError(GeobdiError):
         super().__init__(f"collision scene: {name!r}: {problem}")
 
 
-class Volume(Protocol):
-    """A space an arm must keep out of (motion.SweptVolume): a coal broad-phase tree of its objects, the
-    callback that applies its security margin, and a bounding box (lo, hi) that contains it grown by that margin."""
+_Tree = coal.BroadPhaseCollisionManager
 
-    tree: coal.BroadPhaseCollisionManager
+
+class VolumePart(Protocol):
+    """A part of a Volume (motion's sections): a coarse tree (None: no such stage) and the exact one."""
+
+    coarse: _Tree | None
+
+    def exact(self) -> _Tree: ...
+
+
+class Volume(Protocol):
+    """A space an arm must keep out of (motion.SweptVolume): its `stages`, coal broad-phase trees (first, parts)
+    — a probe clear of `first` (None: no such stage) is clear of the volume, else it is clear when it is clear
+    of the `coarse` or of the `exact()` tree of every part —, the density a path is checked at against it, its
+    objects, the callback that applies its security margin, and an outer stage for groups of states (path_clear)."""
+
+    stages: tuple[_Tree | None, Sequence[VolumePart]]
+    step_scale: float  # a path is checked against it at steps this many times Steps' (motion.SweptVolume.step_scale)
+    outer: _Tree  # holds the part in force, its boxes grown for security + reach_m (motion.SweptVolume.outer)
+    reach_m: float
     objects: Sequence[coal.CollisionObject]
-    lo: np.ndarray
-    hi: np.ndarray
 
     def callback(self) -> coal.CollisionCallBackDefault: ...
 
+    def outer_callback(self) -> coal.CollisionCallBackDefault: ...
+
+
+_Stages = tuple[_Tree | None, Sequence[VolumePart], coal.CollisionCallBackDefault]
+
+
+def _stages(volume: Volume) -> _Stages:
+    """(first, parts, a callback of its own) of a volume, as _ArmChecker.clear_of takes it."""
+    first, parts = volume.stages
+    return first, parts, volume.callback()
+
 
 class Steps(Protocol):
-    """Steps per joint-space segment, and a bound on how far any point of the arm travels on it (motion.DenseSteps)."""
+    """Steps per joint-space segment (motion.DenseSteps): `counts(dq, scale)` for the segments of rows dq (q1 - q0),
+    with steps `scale` times longer, and `travel(dq)`, a bound on how far any point of the arm moves on each."""
 
-    def __call__(self, q0: np.ndarray, q1: np.ndarray) -> int: ...
+    def counts(self, dq: np.ndarray, scale: float = 1.0) -> np.ndarray: ...
 
-    def travel_m(self, q0: np.ndarray, q1: np.ndarray) -> float: ...
+    def travel(self, dq: np.ndarray) -> np.ndarray: ...
 
 
 @dataclass(slots=True)
@@ -123,23 +156,91 @@ def motion_steps(q0: np.ndarray, q1: np.ndarray, resolution_rad: float) -> int:
     return max(1, math.ceil(span / resolution_rad - 1e-12))
 
 
-def _bisection_order(n: int) -> list[int]:
-    # Midpoints first: a colliding motion usually collides somewhere in the middle, so this rejects early.
-    order: list[int] = [n]
-    seen = {0, n}
-    queue = [(0, n)]
-    while queue:
-        nxt = []
-        for lo, hi in queue:
-            if hi - lo < 2:
-                continue
-            mid = (lo + hi) // 2
-            if mid not in seen:
-                seen.add(mid)
-                order.append(mid)
-            nxt.extend(((lo, mid), (mid, hi)))
-        queue = nxt
-    return order
+def group_sizes(n: Sequence[int], travel: Sequence[float], reach_m: float) -> list[int]:
+    """Per segment of n[k] equal steps on which no point of the arm moves more than travel[k] in all: how many
+    consecutive steps a group of path_clear holds, so that no point of the arm at any of them is farther than
+    reach_m from where it is at the group's middle step ((first + last) // 2): at most reach_m / (travel / n)
+    steps on either side."""
+    out = []
+    for n_k, t in zip(n, travel):
+        side = n_k if t <= 0 else int(reach_m * n_k / t)  # whole steps that fit in reach_m (rounded down)
+        out.append(max(1, min(n_k, 1 + 2 * side)))
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class PosedFrames:
+    """An arm's bodies at many states (CollisionScene.posed_frames): body b at state k is `geometries[b]` at
+    rotation rot[k, b] and position pos[k, b] in the world."""
+
+    names: tuple[str, ...]
+    geometries: tuple[coal.CollisionGeometry, ...]
+    rot: np.ndarray
+    pos: np.ndarray
+
+
+class _Kinematics:
+    """Forward kinematics of a serial arm of revolute joints for many states at once, in numpy, with the
+    placements of a pinocchio GeometryModel's objects. The joints' axes are read off the model numerically
+    (each joint turned alone); the result is checked against pinocchio at a few states when built."""
+
+    def __init__(self, model: pin.Model, geom: pin.GeometryModel) -> None:
+        data = model.createData()
+        # (joint, parent joint, placement in the parent, [axis]x and its square (Rodrigues), index in q)
+        self.joints: list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray, int]] = []
+        for j in range(1, model.njoints):
+            if model.nqs[j] != 1 or model.nvs[j] != 1:
+                raise SceneError(model.names[j], "swept volumes need revolute joints of one degree of freedom")
+            q = np.zeros(model.nq)
+            q[model.idx_qs[j]] = 0.5
+            pin.forwardKinematics(model, data, q)
+            placement = model.jointPlacements[j]
+            rel = placement.rotation.T @ data.liMi[j].rotation
+            if not np.allclose(placement.translation, data.liMi[j].translation, atol=1e-12):
+                raise SceneError(model.names[j], "swept volumes need revolute joints (a joint that translates)")
+            x, y, z = pin.log3(rel) / 0.5  # the unit axis
+            skew = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+            self.joints.append((j, model.parents[j], placement.homogeneous.copy(), skew, skew @ skew, model.idx_qs[j]))
+        self.geoms = [(o.parentJoint, o.placement.homogeneous.copy()) for o in geom.geometryObjects]
+        self._check(model, geom)
+
+    def frames(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(rot (S, B, 3, 3), pos (S, B, 3)) of every geometry object at every state (rows of `states`).
+
+        In batches of FK_BATCH states: numpy lets the GIL go in an operation on more than ~500 numbers, and a
+        thread that lets it go waits for it until the thread holding it next gives it up (up to the switch
+        interval, or the length of a C++ call, per operation): the reservation of a motion built beside an INT
+        that plans was measured at 300-750 ms for 20 ms of work with whole-motion arrays, and keeps its share
+        with these."""
+        n = len(states)
+        rot = np.empty((n, len(self.geoms), 3, 3))
+        pos = np.empty((n, len(self.geoms), 3))
+        eye3, eye4 = np.eye(3), np.eye(4)
+        for k0 in range(0, n, FK_BATCH):
+            k1 = min(k0 + FK_BATCH, n)
+            batch = states[k0:k1]
+            world = {0: np.broadcast_to(eye4, (k1 - k0, 4, 4))}
+            for j, parent, placement, k, kk, iq in self.joints:
+                theta = batch[:, iq]
+                turn = np.zeros((k1 - k0, 4, 4))
+                turn[:, :3, :3] = eye3 + np.sin(theta)[:, None, None] * k + (1.0 - np.cos(theta))[:, None, None] * kk
+                turn[:, 3, 3] = 1.0
+                world[j] = (world[parent] @ placement) @ turn
+            for b, (joint, placement) in enumerate(self.geoms):
+                pose = world[joint] @ placement
+                rot[k0:k1, b] = pose[:, :3, :3]
+                pos[k0:k1, b] = pose[:, :3, 3]
+        return rot, pos
+
+    def _check(self, model: pin.Model, geom: pin.GeometryModel) -> None:
+        data, gdata = model.createData(), geom.createData()
+        states = np.random.default_rng(0).uniform(-3.0, 3.0, (3, model.nq))
+        rot, pos = self.frames(states)
+        for k, q in enumerate(states):
+            pin.updateGeometryPlacements(model, data, geom, gdata, q)
+            for b, m in enumerate(gdata.oMg):
+                if not (np.allclose(m.rotation, rot[k, b], atol=1e-9) and np.allclose(m.translation, pos[k, b], atol=1e-9)):
+                    raise SceneError(geom.geometryObjects[b].name, "numpy forward kinematics disagrees with pinocchio")
 
 
 class CollisionScene:
@@ -331,7 +432,7 @@ class CollisionScene:
         chk = self._checker(arm, frozenset(ignore))
         if check_start and not chk.check(q0):
             return False
-        return all(chk.check(q0 + dq * (i / n)) for i in _bisection_order(n))
+        return all(chk.check(q0 + dq * (i / n)) for i in bisection_order(n))
 
     def validity_fn(self, arm: str, ignore: frozenset[str] = frozenset(), clear: Sequence[Volume] = ()):
         """A `q -> bool` closure for the planner with the checker lookup hoisted out of the hot loop.
@@ -341,7 +442,7 @@ class CollisionScene:
         scene = self
         ignore = frozenset(ignore)
         current = [scene._checker(arm, ignore)]
-        volumes = [(v.tree, v.callback()) for v in clear]  # own callbacks: this closure serves one thread
+        volumes = [_stages(v) for v in clear]  # own callbacks: this closure serves one thread
 
         def is_valid(q: np.ndarray) -> bool:
             chk = current[0]
@@ -351,33 +452,107 @@ class CollisionScene:
 
         return is_valid
 
-    def path_clear(self, arm: str, path: Sequence[np.ndarray], volumes: Sequence[Volume], steps: Steps) -> bool:
-        """The arm keeps out of every volume along the joint-space polyline `path`, checked at `steps(q0, q1)`
-        equal steps per segment; a segment whose swept bounding box (the arm's bounding box at q0 grown by
-        how far any point can travel on it, steps.travel_m) misses a volume's box skips that volume."""
-        if not volumes:
+    def path_clear(self, arm: str, path: Sequence[np.ndarray], volumes: Sequence[Volume], steps: Steps, *,
+                   is_valid: Callable[[np.ndarray], bool] | None = None, resolution_rad: float = 0.0,
+                   budget: Budget | None = None) -> bool:
+        """The arm keeps out of every volume along the joint-space polyline `path`, each volume checked at
+        `steps.counts(dq, volume.step_scale)` equal steps per segment.
+
+        The steps of a segment go in groups whose states lie within `reach_m` (of the volumes) of the group's
+        middle one, for every point of the arm (steps.travel bounds it): a group whose middle state is farther
+        than security + reach from the volume's `outer` stage (which holds all of it) is clear, every state of
+        it, at one check; only a group closer than that has its states checked, each against the volume's
+        stages. Far from a volume most of a path is groups, close to it states, as before.
+
+        With `is_valid`, also every state at most `resolution_rad` apart per joint passes it, as in
+        planner.path_valid (the arm against the cell). All are checked in one pass, coarse to fine over the
+        whole path (planner.coarse_to_fine), level by level, the volumes' groups then the cell's states: a
+        path blocked by any is refused after a few checks, not after every state before the block. `budget`
+        is looked at every _BUDGET_EVERY checks."""
+        if not volumes and is_valid is None:
             return True
         chk = self._checker(arm, frozenset())
-        vols = [(v.tree, v.callback(), v.lo, v.hi) for v in volumes]
-        q_first = np.asarray(path[0], dtype=float)
-        chk.pose(q_first)
-        if not chk.clear_of([(t, cb) for t, cb, _, _ in vols]):
+        states = np.asarray(path, dtype=float)
+        if is_valid is not None and not is_valid(states[0]):
             return False
-        for q0, q1 in zip(path, path[1:]):
-            q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
-            grow = steps.travel_m(q0, q1)
-            chk.pose(q0)
-            lo, hi = chk.bounds()
-            lo, hi = lo - grow, hi + grow
-            near = [(t, cb) for t, cb, vlo, vhi in vols if bool(np.all(lo <= vhi) and np.all(vlo <= hi))]
-            if not near:
-                continue
-            n = steps(q0, q1)
-            for i in range(1, n + 1):
-                chk.pose(q0 + (q1 - q0) * (i / n))
-                if not chk.clear_of(near):
-                    return False
+        if volumes:
+            chk.pose(states[0])
+            if not chk.clear_of([_stages(v) for v in volumes]):
+                return False
+        if len(states) < 2:
+            return True
+        # Numpy in blocks of _ROWS rows: it lets the GIL go on larger arrays (collision._Kinematics.frames).
+        segments = len(states) - 1
+        blocks = range(0, segments, _ROWS)
+        dq = np.concatenate([states[i + 1:min(i + _ROWS, segments) + 1] - states[i:min(i + _ROWS, segments)] for i in blocks])
+
+        def per_segment(f: Callable[[np.ndarray], np.ndarray]) -> list:
+            return [x for i in blocks for x in f(dq[i:i + _ROWS]).tolist()]
+
+        # One stream of levels per density: the volumes' (by their step scale; a group's check is the cheaper),
+        # then the cell's states.
+        streams: list[Iterator[tuple[Callable[[int, int], bool], list[tuple[int, int]]]]] = []
+        travel = per_segment(steps.travel) if volumes else []
+        for scale in sorted({v.step_scale for v in volumes}):
+            group = [v for v in volumes if v.step_scale == scale]
+            streams.append(self._group_levels(chk, states, dq, per_segment(lambda d: steps.counts(d, scale)), travel, group))
+        if is_valid is not None:
+            cell = per_segment(lambda d: np.maximum(1, np.ceil(np.abs(d).max(axis=1) / resolution_rad - 1e-12)).astype(int))
+
+            def cell_ok(k: int, i: int) -> bool:
+                return is_valid(states[k] + dq[k] * (i / cell[k]))
+
+            streams.append((cell_ok, level) for level in coarse_to_fine(cell))
+        count = 0
+        for levels in itertools.zip_longest(*streams, fillvalue=None):
+            for item in levels:
+                if item is None:
+                    continue
+                ok, level = item
+                for k, i in level:
+                    if not ok(k, i):
+                        return False
+                count += len(level)
+            if budget is not None and count >= _BUDGET_EVERY:
+                budget.check("checking a path")
+                count = 0
         return True
+
+    @staticmethod
+    def _group_levels(chk: _ArmChecker, states: np.ndarray, dq: np.ndarray, n: list[int], travel: list[float],
+                      volumes: Sequence[Volume]) -> Iterator[tuple[Callable[[int, int], bool], list[tuple[int, int]]]]:
+        """path_clear's levels for volumes of one step scale: every group's outer check (and, when it is not clear at
+        once, its middle state), coarse to fine over the path, then the other states of the groups that were not
+        clear at once, coarse to fine over those groups."""
+        stages = [_stages(v) for v in volumes]
+        outer = [(v.outer, v.outer_callback()) for v in volumes]
+        size = group_sizes(n, travel, min(v.reach_m for v in volumes))
+        near: list[tuple[int, int, int, int]] = []  # (segment, first, last, middle step) of the groups to check state by state
+
+        def group_ok(k: int, j: int) -> bool:
+            first = (j - 1) * size[k] + 1
+            last = min(j * size[k], n[k])
+            mid = (first + last) // 2
+            chk.pose(states[k] + dq[k] * (mid / n[k]))
+            if chk.clear_of_outer(outer):
+                return True  # the whole group, at one check
+            # Close to a volume: its middle state now (a path into a volume is refused at once), the others later.
+            near.append((k, first, last, mid))
+            return chk.clear_of(stages)
+
+        for level in coarse_to_fine([-(-n_k // g) for n_k, g in zip(n, size)]):
+            yield group_ok, level
+
+        def state_ok(g: int, i: int) -> bool:
+            k, first, _, mid = near[g]
+            step = first - 1 + i
+            if step == mid:
+                return True  # checked with its group
+            chk.pose(states[k] + dq[k] * (step / n[k]))
+            return chk.clear_of(stages)
+
+        for level in coarse_to_fine([last - first + 1 for _, first, last, _ in near]):
+            yield state_ok, level
 
     def distance_to(self, arm: str, q: np.ndarray, volume: Volume) -> float:
         """The distance from the arm's moving bodies at q to the nearest body of the volume (<= 0: they
@@ -395,17 +570,20 @@ class CollisionScene:
                 best = min(best, float(d))
         return best
 
-    def posed_shapes(self, arm: str, states: Sequence[np.ndarray]) -> list[list[tuple[str, coal.CollisionGeometry, coal.Transform3s]]]:
-        """The arm's bodies (base, links, attached bodies) posed at each state: (name, coal geometry, world
-        transform), placed by pinocchio in C++ (for swept volumes: ~4x faster than posing them in Python)."""
+    def posed_frames(self, arm: str, states: Sequence[np.ndarray]) -> PosedFrames:
+        """The arm's bodies (base, links, attached bodies) posed at each state, for swept volumes: their names,
+        coal geometries, and world rotations (S, B, 3, 3) and positions (S, B, 3), by a forward kinematics over
+        all states at once in numpy (~1 ms for 500 states, where posing them one by one with pinocchio and
+        reading the placements back cost ~35 us per state)."""
         chk = self._checker(arm, frozenset())
-        return [chk.placements(np.asarray(q, dtype=float)) for q in states]
+        rot, pos = chk.kinematics().frames(np.asarray(states, dtype=float))
+        return PosedFrames(tuple(chk.own_names), tuple(o.geometry for o in chk.gself.geometryObjects), rot, pos)
 
     def volumes_met(self, arm: str, q: np.ndarray, volumes: Sequence[Volume]) -> list[int]:
         """The indices of the volumes the arm (its moving bodies) at q comes into, whatever else it touches."""
         chk = self._checker(arm, frozenset())
         chk.pose(np.asarray(q, dtype=float))
-        return [i for i, v in enumerate(volumes) if not chk.clear_of([(v.tree, v.callback())])]
+        return [i for i, v in enumerate(volumes) if not chk.clear_of([_stages(v)])]
 
     # ---- copying ----------------------------------------------------------------------------------
     def clone(self) -> CollisionScene:
@@ -531,8 +709,7 @@ class _ArmChecker:
                 self.self_pairs.append((a, c))
         self.gself_data = self.gself.createData()
         self.gmove_data = self.gmove.createData()
-        # Bounding-sphere radii about each moving body's placement (boxes, cylinders and spheres are centred there).
-        self.move_radii = np.array([b.shape.bounding_radius_m() for b in own if b.name != base])
+        self._kinematics: _Kinematics | None = None
         self.bpm = pin.BroadPhaseManager_DynamicAABBTreeCollisionManager(self.model, self.gmove, self.gmove_data)
         self.move_mgr = self.bpm.getManager()
 
@@ -568,10 +745,11 @@ class _ArmChecker:
         self.move_mgr = None
         self.bpm = None
 
-    def placements(self, q: np.ndarray) -> list[tuple[str, coal.CollisionGeometry, coal.Transform3s]]:
-        pin.updateGeometryPlacements(self.model, self.data, self.gself, self.gself_data, q)
-        return [(name, obj.geometry, coal.Transform3s(m.rotation, m.translation))
-                for name, obj, m in zip(self.own_names, self.gself.geometryObjects, self.gself_data.oMg)]
+    def kinematics(self) -> _Kinematics:
+        """The numpy forward kinematics of the self model (built on first use)."""
+        if self._kinematics is None:
+            self._kinematics = _Kinematics(self.model, self.gself)
+        return self._kinematics
 
     def pose(self, q: np.ndarray) -> None:
         """Place the moving bodies at q (check() does it too, when the self pairs are clear)."""
@@ -579,17 +757,37 @@ class _ArmChecker:
         pin.updateGeometryPlacements(self.model, self.data, self.gmove, self.gmove_data)
         self.bpm.update(False)
 
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """A box around the moving bodies as last posed (their bounding spheres)."""
-        c = np.array([m.translation for m in self.gmove_data.oMg])
-        return (c - self.move_radii[:, None]).min(axis=0), (c + self.move_radii[:, None]).max(axis=0)
+    def clear_of(self, volumes: Sequence[_Stages]) -> bool:
+        """The moving bodies as last posed (by check() or pose()) keep out of every volume, given as its
+        stages (Volume.stages). The base is not checked: it does not move, and the other arm's own plan kept
+        its clearance from it."""
+        mgr = self.move_mgr
+        for first, parts, cb in volumes:
+            data = cb.data
+            if first is not None:
+                data.clear()
+                first.collide(mgr, cb)
+                if not data.result.isCollision():
+                    continue
+            for part in parts:
+                if part.coarse is not None:
+                    data.clear()
+                    part.coarse.collide(mgr, cb)
+                    if not data.result.isCollision():
+                        continue
+                data.clear()
+                part.exact().collide(mgr, cb)
+                if data.result.isCollision():
+                    return False
+        return True
 
-    def clear_of(self, volumes: Sequence[tuple[coal.BroadPhaseCollisionManager, coal.CollisionCallBackDefault]]) -> bool:
-        """The moving bodies as last posed (by check() or pose()) keep out of every volume. The base is not
-        checked: it does not move, and the other arm's own plan kept its clearance from it."""
-        for tree, cb in volumes:
+    def clear_of_outer(self, outer: Sequence[tuple[_Tree, coal.CollisionCallBackDefault]]) -> bool:
+        """The moving bodies as last posed keep farther than security + reach from each volume's outer stage,
+        given as (tree, callback with that margin) (Volume.outer)."""
+        mgr = self.move_mgr
+        for tree, cb in outer:
             cb.data.clear()
-            tree.collide(self.move_mgr, cb)
+            tree.collide(mgr, cb)
             if cb.data.result.isCollision():
                 return False
         return True
