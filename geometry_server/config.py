@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,6 +12,8 @@ from typing import Any
 import numpy as np
 
 from bus.errors import ConfigError, GeobdiError
+from bus.tomlreader import Reader, read_toml
+from bus.tomlreader import show as _show
 from geometry_server.shapes import Shape
 from geometry_server.transforms import from_xyz_rpy_deg
 
@@ -245,7 +246,7 @@ class CellConfig:
 def load_cell_config(path: str | Path) -> CellConfig:
     """Read and validate a cell config (and the catalog it names); every problem is a ConfigError."""
     path = Path(path)
-    data = _read_toml(path)
+    data = read_toml(path)
     catalog_ref = data.get("catalog")
     if catalog_ref is None:
         raise ConfigError(str(path), "catalog", "missing (the file name of the object catalog)")
@@ -257,43 +258,11 @@ def load_cell_config(path: str | Path) -> CellConfig:
 
 def load_catalog(path: str | Path) -> Catalog:
     path = Path(path)
-    return parse_catalog(_read_toml(path), str(path))
+    return parse_catalog(read_toml(path), str(path))
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        with path.open("rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(str(path), "", "file not found") from None
-    except OSError as exc:
-        raise ConfigError(str(path), "", f"cannot read: {exc}") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(path), "", f"not valid TOML: {exc}") from exc
-
-
-class _Reader:
-    """Typed access to a TOML table that raises ConfigError(path, key_path, problem)."""
-
-    def __init__(self, path: str) -> None:
-        self.path = path
-
-    def fail(self, key: str, problem: str) -> ConfigError:
-        return ConfigError(self.path, key, problem)
-
-    def table(self, value: Any, key: str, allowed: Sequence[str] | None = None) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            raise self.fail(key, f"expected a table, got {_show(value)}")
-        if allowed is not None:
-            for k in value:
-                if k not in allowed:
-                    raise self.fail(f"{key}.{k}" if key else k, f"unknown key (expected one of: {', '.join(allowed)})")
-        return value
-
-    def string(self, value: Any, key: str) -> str:
-        if not isinstance(value, str) or not value:
-            raise self.fail(key, f"expected a non-empty string, got {_show(value)}")
-        return value
+class _Reader(Reader):
+    """The shared TOML reader (bus.tomlreader) plus the geometry values: integers, vectors, poses, shapes."""
 
     def strings(self, value: Any, key: str, allow_single: bool = False) -> tuple[str, ...]:
         if allow_single and isinstance(value, str):
@@ -316,11 +285,6 @@ class _Reader:
             raise self.fail(key, f"expected an integer, got {_show(value)}")
         if value < minimum:
             raise self.fail(key, f"must be at least {minimum}, got {value}")
-        return value
-
-    def boolean(self, value: Any, key: str) -> bool:
-        if not isinstance(value, bool):
-            raise self.fail(key, f"expected true or false, got {_show(value)}")
         return value
 
     def numbers(self, value: Any, key: str, n: int) -> tuple[float, ...]:
@@ -350,11 +314,6 @@ def pose_from_list(xyz_rpy_deg: Sequence[float]) -> np.ndarray:
     """[x, y, z (m), roll, pitch, yaw (deg)] -> 4x4."""
     v = [float(x) for x in xyz_rpy_deg]
     return from_xyz_rpy_deg(v[:3], v[3:])
-
-
-def _show(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def parse_catalog(data: dict[str, Any], path: str) -> Catalog:

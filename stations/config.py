@@ -39,7 +39,7 @@ from stations.plc.config import DEFAULT_PUBLISH_EVERY_S, DEFAULT_SCAN_PERIOD_MS,
 from stations.plc.interlocks import Interlock, parse_condition
 from stations.plc.percepts import TRIPPED
 from stations.plc.tags import TagSpec
-from stations.reader import Reader, read_toml, show
+from bus.tomlreader import Reader, read_toml, show
 from stations.transfer import TransferConfig, parse_transfer
 
 TRANSFER = "transfer"

@@ -40,7 +40,7 @@ from stations.agentspeak.parser import parse_term
 from stations.agentspeak.plans import CompiledProgram
 from stations.agentspeak.runtime import compile_source
 from stations.agentspeak.terms import Struct, Var, atom, to_str
-from stations.reader import Reader, read_toml
+from bus.tomlreader import Reader, read_toml
 
 log = logging.getLogger(__name__)
 

@@ -44,7 +44,7 @@ from bus.session import Bus
 from stations.clock import Clock
 from stations.outbox import Outbox
 from stations.plc.field import reply_problem
-from stations.reader import Reader
+from bus.tomlreader import Reader
 
 log = logging.getLogger(__name__)
 

@@ -17,7 +17,7 @@ from typing import Any
 from stations.devices.spec import tag_ref
 from stations.plc.device import DeviceModel
 from stations.plc.tags import TagSpec, Value
-from stations.reader import Reader
+from bus.tomlreader import Reader
 
 
 @dataclass(frozen=True, slots=True)

@@ -37,7 +37,7 @@ from stations.devices.spec import symbol, symbols, tag_ref, times
 from stations.plc.device import DeviceModel
 from stations.plc.field import Field, reply_problem
 from stations.plc.tags import TagSpec, Value
-from stations.reader import Reader
+from bus.tomlreader import Reader
 
 log = logging.getLogger(__name__)
 

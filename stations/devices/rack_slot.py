@@ -26,7 +26,7 @@ from stations.devices.spec import symbol, tag_ref
 from stations.plc.device import DeviceModel
 from stations.plc.field import Field
 from stations.plc.tags import TagSpec, Value
-from stations.reader import Reader
+from bus.tomlreader import Reader
 
 
 @dataclass(frozen=True, slots=True)

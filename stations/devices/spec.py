@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from stations.plc.tags import TagSpec
-from stations.reader import Reader
+from bus.tomlreader import Reader
 
 _KINDS = {"bool": "digital", "real": "analog", "text": "text"}
 

@@ -16,7 +16,7 @@ from typing import Any
 
 from bus.messages import GeometryReply, GeometryRequest
 from stations.plc.world import StaticWorld, WorldView
-from stations.reader import read_toml
+from bus.tomlreader import read_toml
 
 GEOMETRY_TIMEOUT_S = 10.0
 """A device's world change (attach, detach) that the server has not answered in this long fails the command."""

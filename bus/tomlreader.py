@@ -1,4 +1,7 @@
-"""Typed access to the tables of a TOML config that fails with ConfigError(file, key path, problem)."""
+"""Typed access to the tables of a TOML config that fails with ConfigError(file, key path, problem).
+
+Shared by the cell config's readers: the geometry server's (geometry_server.config) and the stations' (stations.config).
+"""
 
 from __future__ import annotations
 
